@@ -1,0 +1,4 @@
+"""Pure math: reference trajectories, flatness, settling time, model, estimator, fault logic.
+
+Nothing in this package touches sockets, files, the environment or an event loop.
+"""

@@ -1,0 +1,118 @@
+"""Qball-X4 nonlinear model with PWM inputs, first-order motor lag and rotor faults.
+
+One model, shared by the SITL plant (`sitl/`) and the estimator (`core/ukf.py`), so that what the
+filter assumes is what the simulator does.
+
+Frame (the paper's): world x forward, y left, z up; body rates p, q, r about body x, y, z; Euler
+angles roll phi, pitch theta, yaw psi in ZYX order. Mixer (paper eq 2) with effective thrust
+f_i = K (1 - w_i) m_i, where m_i is the lagged motor PWM:
+    u_z = sum f_i,  u_theta = L (f1 - f2),  u_phi = L (f3 - f4),  u_psi = Kpsi (f1 + f2 - f3 - f4)
+Translation (paper ref [8]): m a = u_z R e3 - m g e3. Rotation: Euler's equations with
+Jx = J2 (roll), Jy = J1 (pitch), Jz = J3 (yaw). Motors: m_i' = omega (sat(u_cmd_i) - m_i).
+
+State vector, shape (16,), float64:
+    0-2 x, y, z [m]; 3-5 vx, vy, vz [m/s]; 6-8 phi, theta, psi [rad]; 9-11 p, q, r [rad/s];
+    12-15 motor PWM m1..m4 [-].
+The step functions are compiled with numba: they take the packed constants of
+`model_constants(params)` rather than the pydantic object.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+from qball_gcs.core.params import VehicleParams
+
+N_STATE = 16
+IX, IY, IZ, IVX, IVY, IVZ, IPHI, ITHETA, IPSI, IP, IQ, IR = range(12)
+IMOTOR = 12  # first of the four motor states
+
+# Indices into the packed constants.
+_M, _G, _L, _K, _KPSI, _JX, _JY, _JZ, _OMEGA, _SAT = range(10)
+
+
+def model_constants(params: VehicleParams) -> np.ndarray:
+    """Pack parameters for the compiled functions, shape (10,)."""
+    return np.array(
+        [
+            params.mass_kg,
+            params.gravity_m_s2,
+            params.arm_length_m,
+            params.thrust_gain_n,
+            params.yaw_gain_m,
+            params.inertia_roll_kg_m2,
+            params.inertia_pitch_kg_m2,
+            params.inertia_yaw_kg_m2,
+            params.motor_bandwidth_rad_s,
+            params.pwm_saturation,
+        ],
+        dtype=np.float64,
+    )
+
+
+def hover_state(params: VehicleParams, x_m=0.0, y_m=0.0, z_m=0.0, psi_rad=0.0) -> np.ndarray:
+    """A state at rest at the given position with every motor at hover PWM."""
+    state = np.zeros(N_STATE)
+    state[IX], state[IY], state[IZ], state[IPSI] = x_m, y_m, z_m, psi_rad
+    state[IMOTOR:] = params.hover_pwm
+    return state
+
+
+@njit(cache=True)
+def state_derivative(state, pwm_cmd, loss, consts):
+    """d state / dt for motor commands `pwm_cmd` (4,) and losses of effectiveness `loss` (4,)."""
+    m, g, arm, k, kpsi = consts[_M], consts[_G], consts[_L], consts[_K], consts[_KPSI]
+    jx, jy, jz, omega, sat = consts[_JX], consts[_JY], consts[_JZ], consts[_OMEGA], consts[_SAT]
+    phi, theta, psi = state[IPHI], state[ITHETA], state[IPSI]
+    p, q, r = state[IP], state[IQ], state[IR]
+    f1 = k * (1.0 - loss[0]) * state[IMOTOR]
+    f2 = k * (1.0 - loss[1]) * state[IMOTOR + 1]
+    f3 = k * (1.0 - loss[2]) * state[IMOTOR + 2]
+    f4 = k * (1.0 - loss[3]) * state[IMOTOR + 3]
+    u_z = f1 + f2 + f3 + f4
+    tau_theta = arm * (f1 - f2)
+    tau_phi = arm * (f3 - f4)
+    tau_psi = kpsi * (f1 + f2 - f3 - f4)
+
+    cphi, sphi = math.cos(phi), math.sin(phi)
+    cth, sth = math.cos(theta), math.sin(theta)
+    cpsi, spsi = math.cos(psi), math.sin(psi)
+
+    out = np.empty(N_STATE)
+    out[IX] = state[IVX]
+    out[IY] = state[IVY]
+    out[IZ] = state[IVZ]
+    out[IVX] = u_z / m * (cphi * sth * cpsi + sphi * spsi)
+    out[IVY] = u_z / m * (cphi * sth * spsi - sphi * cpsi)
+    out[IVZ] = u_z / m * cphi * cth - g
+    out[IPHI] = p + (q * sphi + r * cphi) * sth / cth
+    out[ITHETA] = q * cphi - r * sphi
+    out[IPSI] = (q * sphi + r * cphi) / cth
+    out[IP] = (tau_phi + (jy - jz) * q * r) / jx
+    out[IQ] = (tau_theta + (jz - jx) * p * r) / jy
+    out[IR] = (tau_psi + (jx - jy) * p * q) / jz
+    for i in range(4):
+        command = min(max(pwm_cmd[i], 0.0), sat)
+        out[IMOTOR + i] = omega * (command - state[IMOTOR + i])
+    return out
+
+
+@njit(cache=True)
+def rk4_step(state, pwm_cmd, loss, consts, dt_s):
+    """One classical Runge-Kutta step of `dt_s` seconds with the inputs held."""
+    k1 = state_derivative(state, pwm_cmd, loss, consts)
+    k2 = state_derivative(state + 0.5 * dt_s * k1, pwm_cmd, loss, consts)
+    k3 = state_derivative(state + 0.5 * dt_s * k2, pwm_cmd, loss, consts)
+    k4 = state_derivative(state + dt_s * k3, pwm_cmd, loss, consts)
+    return state + dt_s / 6.0 * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+
+
+@njit(cache=True)
+def integrate(state, pwm_cmd, loss, consts, dt_s, n_steps):
+    """`n_steps` RK4 steps of `dt_s` with the inputs held; returns the final state."""
+    for _ in range(n_steps):
+        state = rk4_step(state, pwm_cmd, loss, consts, dt_s)
+    return state

@@ -1,0 +1,79 @@
+"""Vehicle parameters and planning limits as validated, immutable values.
+
+Frames and symbols follow the paper (Chamseddine et al. 2012): x forward, y left, z up,
+pitch theta about y, roll phi about x, yaw psi about z. PWM is the Qball-X4's dimensionless
+motor command (0 .. pwm_saturation, 0.05 on the Qball-X4).
+"""
+
+from __future__ import annotations
+
+import math
+
+from pydantic import BaseModel, ConfigDict, Field, model_validator
+
+
+class _Frozen(BaseModel):
+    model_config = ConfigDict(frozen=True, extra="forbid")
+
+
+class EscMapping(_Frozen):
+    """Linear map from Qball PWM to ESC pulse width, as autopilots report in SERVO_OUTPUT_RAW."""
+
+    pwm_us_at_zero: float = Field(1000.0, gt=0, description="pulse width at PWM 0 [us]")
+    pwm_us_at_saturation: float = Field(
+        2000.0, gt=0, description="pulse width at PWM = pwm_saturation [us]"
+    )
+
+    @model_validator(mode="after")
+    def _increasing(self) -> EscMapping:
+        if self.pwm_us_at_saturation <= self.pwm_us_at_zero:
+            raise ValueError("pwm_us_at_saturation must be above pwm_us_at_zero")
+        return self
+
+
+class VehicleParams(_Frozen):
+    """Physical parameters of a plus- or X-configured quadrotor in the paper's mixer form (eq 2)."""
+
+    mass_kg: float = Field(gt=0)
+    gravity_m_s2: float = Field(9.81, gt=0)
+    arm_length_m: float = Field(gt=0, description="L: centre of mass to each motor [m]")
+    thrust_gain_n: float = Field(gt=0, description="K: thrust per motor per unit PWM [N]")
+    yaw_gain_m: float = Field(gt=0, description="Kpsi: yaw torque per unit thrust [m]")
+    inertia_pitch_kg_m2: float = Field(gt=0, description="J1, about y")
+    inertia_roll_kg_m2: float = Field(gt=0, description="J2, about x")
+    inertia_yaw_kg_m2: float = Field(gt=0, description="J3, about z")
+    motor_bandwidth_rad_s: float = Field(15.0, gt=0, description="omega of the first-order lag")
+    pwm_saturation: float = Field(0.05, gt=0, description="largest PWM a motor accepts")
+    esc: EscMapping = EscMapping()
+
+    @property
+    def hover_pwm(self) -> float:
+        """PWM per healthy motor that holds hover: m g / 4 K."""
+        return self.mass_kg * self.gravity_m_s2 / (4.0 * self.thrust_gain_n)
+
+    def pwm_to_us(self, pwm: float) -> float:
+        span = self.esc.pwm_us_at_saturation - self.esc.pwm_us_at_zero
+        return self.esc.pwm_us_at_zero + pwm / self.pwm_saturation * span
+
+    def us_to_pwm(self, pwm_us: float) -> float:
+        span = self.esc.pwm_us_at_saturation - self.esc.pwm_us_at_zero
+        return (pwm_us - self.esc.pwm_us_at_zero) / span * self.pwm_saturation
+
+
+class PlanningLimits(_Frozen):
+    """Limits a plan must respect. A limit left as None is not applied."""
+
+    theta_max_deg: float | None = Field(None, gt=0, lt=90, description="pitch limit [deg]")
+    phi_max_deg: float | None = Field(None, gt=0, lt=90, description="roll limit [deg]")
+    u_max: float | None = Field(None, gt=0, description="largest planned rotor PWM")
+    rho_theta: float = Field(1.0, gt=0, le=1, description="safety factor on theta_max")
+    rho_phi: float = Field(1.0, gt=0, le=1, description="safety factor on phi_max")
+    rho_u: float = Field(1.0, gt=0, le=1, description="safety factor on u_max")
+
+    @property
+    def theta_max_rad(self) -> float | None:
+        return None if self.theta_max_deg is None else math.radians(self.theta_max_deg)
+
+    @property
+    def phi_max_rad(self) -> float | None:
+        return None if self.phi_max_deg is None else math.radians(self.phi_max_deg)

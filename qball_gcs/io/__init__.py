@@ -1,0 +1,1 @@
+"""The shell around the core: links, MAVLink codec, vehicle protocol, setpoint streaming."""
