@@ -1,0 +1,1 @@
+"""One module per `qball-gcs` sub-command: each adds its parser and returns an exit code."""
