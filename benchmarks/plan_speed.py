@@ -75,16 +75,15 @@ def main() -> None:
     exact_us = median_us(lambda: settling_time_exact(VEHICLE, LIMITS, (DX, DY, 0.0, 0.0)), 31, 200)
     slsqp_us = median_us(slsqp_plan, 7, 3)
     print(f"leg x {DX} m, y {DY} m; limits pitch/roll 10 deg, u_max 0.04 (qball_x4)")
-    print(
-        f"  paper mode  {paper_us:9.2f} us  t_s = {paper.settling_time_s:.4f} s ({paper.binding.limit})"
-    )
-    print(
-        f"  exact mode  {exact_us:9.2f} us  t_s = {exact.settling_time_s:.4f} s ({exact.binding.limit})"
-    )
-    print(f"  SLSQP, 200-point grid {slsqp_us:9.1f} us  t_s = {slsqp_t:.4f} s")
-    print(
-        f"  SLSQP / paper = {slsqp_us / paper_us:,.0f}x   SLSQP / exact = {slsqp_us / exact_us:,.0f}x"
-    )
+    rows = [
+        ("paper mode", paper_us, paper.settling_time_s, paper.binding.limit),
+        ("exact mode", exact_us, exact.settling_time_s, exact.binding.limit),
+        ("SLSQP, 200-point grid", slsqp_us, slsqp_t, "-"),
+    ]
+    for name, us, t_s, binding in rows:
+        print(f"  {name:22s} {us:12.2f} us   t_s = {t_s:.4f} s   binding {binding}")
+    print(f"  SLSQP / paper = {slsqp_us / paper_us:,.0f}x")
+    print(f"  SLSQP / exact = {slsqp_us / exact_us:,.0f}x")
 
 
 if __name__ == "__main__":
