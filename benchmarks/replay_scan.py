@@ -1,0 +1,89 @@
+"""Replay summary speed against pymavlink's own tlog reading, measured in the same run.
+
+    python benchmarks/replay_scan.py [LOG ...]
+
+Default logs: the shared recorded logs next to the project (../shared/data/logs/*.tlog).
+For each log: messages per second of `qball_gcs.replay.summarise` (scan, CRC check of every
+frame, heartbeat decode, stream counts) and of the loop a pymavlink user writes,
+`mavutil.mavlink_connection(file)` + `recv_match(blocking=False)` until None, and their ratio.
+Best of --repeat runs each, to damp the noise of a shared machine. Target: 200,000 msg/s.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parent.parent
+DEFAULT_LOGS = ROOT.parent / "shared" / "data" / "logs"
+TARGET_MSG_S = 200_000
+
+
+def pymavlink_count(path: Path) -> int:
+    os.environ.setdefault("MAVLINK20", "1")  # pymavlink needs it to decode ids above 255
+    from pymavlink import mavutil
+
+    connection = mavutil.mavlink_connection(str(path), dialect="ardupilotmega")
+    count = 0
+    while connection.recv_match(blocking=False) is not None:
+        count += 1
+    connection.close()
+    return count
+
+
+def ours_count(path: Path) -> int:
+    from qball_gcs.replay import summarise
+
+    summary = summarise(path)
+    return summary["messages"] + summary["bad_packets"]
+
+
+def best_time(function, path: Path, repeat: int) -> tuple[float, int]:
+    best, result = float("inf"), 0
+    for _ in range(repeat):
+        start = time.perf_counter()
+        result = function(path)
+        best = min(best, time.perf_counter() - start)
+    return best, result
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("logs", nargs="*", type=Path)
+    parser.add_argument("--repeat", type=int, default=3)
+    args = parser.parse_args()
+    logs = args.logs or sorted(DEFAULT_LOGS.glob("*.tlog"))
+    if not logs:
+        print(f"no logs given and none in {DEFAULT_LOGS}", file=sys.stderr)
+        return 2
+    ours_summary(logs[0])  # warm imports (pymavlink dialect, numpy, scipy) outside the timing
+    print(f"{'log':32} {'messages':>9} {'ours msg/s':>11} {'pymavlink msg/s':>16} {'ratio':>6}")
+    total_ours = total_theirs = total_messages = 0.0
+    for path in logs:
+        t_ours, n_ours = best_time(ours_count, path, args.repeat)
+        t_theirs, n_theirs = best_time(pymavlink_count, path, args.repeat)
+        total_ours += t_ours
+        total_theirs += t_theirs
+        total_messages += n_theirs
+        print(
+            f"{path.name:32} {n_theirs:>9} {n_ours / t_ours:>11,.0f} {n_theirs / t_theirs:>16,.0f}"
+            f" {t_theirs / t_ours:>6.1f}"
+        )
+    rate = total_messages / total_ours
+    print(
+        f"{'all':32} {int(total_messages):>9} {rate:>11,.0f}"
+        f" {total_messages / total_theirs:>16,.0f} {total_theirs / total_ours:>6.1f}"
+    )
+    print(f"target {TARGET_MSG_S:,} msg/s: {'met' if rate >= TARGET_MSG_S else 'NOT met'}")
+    return 0
+
+
+def ours_summary(path: Path) -> None:
+    ours_count(path)
+
+
+if __name__ == "__main__":
+    sys.exit(main())
