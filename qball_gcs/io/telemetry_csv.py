@@ -1,0 +1,54 @@
+"""Telemetry samples -> one CSV file, one row per sample, columns named with their units.
+
+Columns: t_log_s (seconds since the log's first record), kind, t_vehicle_s, then every field of
+every sample kind (NED / FRD, as in core/telemetry.py); a row fills its own kind's columns and
+leaves the others empty. Motor outputs spread over pwm1_us .. pwmN_us.
+"""
+
+from __future__ import annotations
+
+import csv
+from collections.abc import Iterable
+from dataclasses import fields
+from pathlib import Path
+
+from qball_gcs.core.telemetry import SAMPLE_KINDS, MotorOutputSample, TelemetrySample
+
+
+def _field_columns(max_outputs: int) -> list[str]:
+    columns: list[str] = []
+    for sample_type in SAMPLE_KINDS:
+        for field in fields(sample_type):
+            if field.name == "t_vehicle_s" or field.name in columns:
+                continue
+            if field.name == "pwm_us":
+                columns += [f"pwm{i}_us" for i in range(1, max_outputs + 1)]
+            else:
+                columns.append(field.name)
+    return columns
+
+
+def _row(t_rel_s: float, sample: TelemetrySample) -> dict:
+    row = {"t_log_s": f"{t_rel_s:.6f}", "kind": SAMPLE_KINDS[type(sample)]}
+    for field in fields(sample):
+        value = getattr(sample, field.name)
+        if field.name == "pwm_us":
+            row.update({f"pwm{i}_us": v for i, v in enumerate(value, start=1)})
+        elif value is not None:
+            row[field.name] = value
+    return row
+
+
+def write_csv(samples: Iterable[tuple[float, TelemetrySample]], path: Path, t0_s: float) -> int:
+    """Write the samples (t_log_s, sample) to path; returns the number of rows."""
+    samples = list(samples)
+    max_outputs = max(
+        (len(s.pwm_us) for _, s in samples if isinstance(s, MotorOutputSample)), default=0
+    )
+    header = ["t_log_s", "kind", "t_vehicle_s", *_field_columns(max_outputs)]
+    with Path(path).open("w", newline="") as handle:
+        writer = csv.DictWriter(handle, fieldnames=header, restval="")
+        writer.writeheader()
+        for t_log_s, sample in samples:
+            writer.writerow(_row(t_log_s - t0_s, sample))
+    return len(samples)

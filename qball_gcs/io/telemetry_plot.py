@@ -1,0 +1,66 @@
+"""Telemetry samples -> a PNG: local position, attitude and motor outputs against log time.
+
+Drawn with matplotlib's Agg canvas directly (no pyplot, no global backend switch), so it works
+headless and leaves a caller's matplotlib state alone.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Iterable
+from pathlib import Path
+
+from qball_gcs.core.telemetry import (
+    AttitudeSample,
+    MotorOutputSample,
+    PositionSample,
+    TelemetrySample,
+)
+
+_MAX_OUTPUTS_DRAWN = 8
+
+
+def plot_telemetry(
+    samples: Iterable[tuple[float, TelemetrySample]], path: Path, t0_s: float, title: str = ""
+) -> None:
+    """Three panels sharing the time axis [s since the log's first record]."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    position, attitude, motors = [], [], []
+    for t_log_s, sample in samples:
+        t = t_log_s - t0_s
+        if isinstance(sample, PositionSample):
+            position.append((t, sample.north_m, sample.east_m, sample.down_m))
+        elif isinstance(sample, AttitudeSample):
+            attitude.append(
+                (t, *(math.degrees(a) for a in (sample.roll_rad, sample.pitch_rad, sample.yaw_rad)))
+            )
+        elif isinstance(sample, MotorOutputSample) and sample.port == 0:
+            motors.append((t, sample.pwm_us[:_MAX_OUTPUTS_DRAWN]))
+
+    figure = Figure(figsize=(10, 8), constrained_layout=True)
+    FigureCanvasAgg(figure)
+    ax_pos, ax_att, ax_pwm = figure.subplots(3, 1, sharex=True)
+    _lines(ax_pos, position, ["north", "east", "down"], "position NED [m]")
+    _lines(ax_att, attitude, ["roll", "pitch", "yaw"], "attitude [deg]")
+    count = max((len(p) for _, p in motors), default=0)
+    used = [i for i in range(count) if any(i < len(p) and p[i] for _, p in motors)]
+    rows = [(t, *(p[i] if i < len(p) else math.nan for i in used)) for t, p in motors]
+    _lines(ax_pwm, rows, [f"out {i + 1}" for i in used], "motor outputs [us]")
+    ax_pwm.set_xlabel("time since log start [s]")
+    if title:
+        figure.suptitle(title)
+    figure.savefig(Path(path), dpi=100)
+
+
+def _lines(axes, rows, labels, ylabel) -> None:
+    axes.set_ylabel(ylabel)
+    axes.grid(True, alpha=0.3)
+    if not rows or not labels:
+        axes.text(0.5, 0.5, "not in this log", ha="center", va="center", transform=axes.transAxes)
+        return
+    columns = list(zip(*rows, strict=True))
+    for label, values in zip(labels, columns[1:], strict=True):
+        axes.plot(columns[0], values, label=label, linewidth=0.8)
+    axes.legend(loc="upper right", fontsize="small")
