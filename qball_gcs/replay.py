@@ -179,7 +179,7 @@ def _ulog_summary(log: UlogFile, from_s, to_s) -> dict:
         "system_id": None,
         "streams": streams,
         "skipped": {"corrupt_sections": log.bad_packets, "dropouts": log.dropouts},
-        "timestamps": {"absurd": 0, "rejected": 0, "backwards": 0},
+        "timestamps": log.timestamp_counts(),
         "window": _window_info(from_s, to_s),
     }
 

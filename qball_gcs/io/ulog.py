@@ -4,11 +4,15 @@ uORB topics used (PX4 names, values NED / FRD like MAVLink's): vehicle_local_pos
 vx, vy, vz), vehicle_attitude (quaternion q = w, x, y, z, body FRD -> NED), body rates from
 vehicle_angular_velocity (else sensor_combined's gyro), actuator_outputs (output[i], PWM us on
 PWM outputs), sensor_combined (IMU) and vehicle_status (arming). Times are the log's
-microseconds since boot, which is also the vehicle clock.
+microseconds since boot, which is also the vehicle clock. Timestamps are checked per topic like
+a tlog's (`logclock`): rows whose time is absurd or disagrees with its neighbours are counted and
+left out of the samples. pyulog's complaints about damaged sections (it prints them) are captured
+and counted as bad packets.
 """
 
 from __future__ import annotations
 
+import contextlib
 import io
 import math
 from collections.abc import Iterator
@@ -26,6 +30,7 @@ from qball_gcs.core.telemetry import (
     VehicleStatusSample,
 )
 from qball_gcs.io.codec import enum_name
+from qball_gcs.io.logclock import LogClock, clean_times
 from qball_gcs.io.logfile import LogError, read_log_bytes
 
 # What each sample kind is built from (for `missing` in a summary).
@@ -37,31 +42,54 @@ SOURCES: dict[str, tuple[str, ...]] = {
     "status": ("vehicle_status",),
 }
 _ARMING_STATE_ARMED = 2  # vehicle_status.arming_state
+_MAX_BOOT_US = 10**13  # about 115 days since boot: anything later is a damaged timestamp
 
 
 @dataclass(frozen=True)
 class UlogFile:
-    """A parsed ULog. `ulog` is pyulog's object; times are in seconds since boot."""
+    """A parsed ULog. `ulog` is pyulog's object; times are in seconds since boot.
+
+    clocks: per logged topic instance (name, multi_id), the judged timestamps of its rows.
+    warnings: pyulog's messages about damaged parts of the file.
+    """
 
     path: Path
     ulog: object
+    clocks: dict[tuple[str, int], LogClock]
+    warnings: tuple[str, ...] = ()
+
+    def _trusted_times(self) -> np.ndarray:
+        parts = [c.t_s[c.trusted] for c in self.clocks.values() if c.trusted.any()]
+        return np.concatenate(parts) if parts else np.zeros(1)
 
     @property
     def t0_s(self) -> float:
+        """When logging started (the header's timestamp) [s since boot]; topics may hold rows
+        from just before (the last value published before the logger subscribed)."""
         return self.ulog.start_timestamp * 1e-6
 
     @property
     def duration_s(self) -> float:
-        return (self.ulog.last_timestamp - self.ulog.start_timestamp) * 1e-6
+        """From the start of logging to the last trusted row (pyulog's last_timestamp is not
+        checked and a damaged row can make it absurd)."""
+        return max(0.0, float(self._trusted_times().max()) - self.t0_s)
 
     @property
     def bad_packets(self) -> int:
-        """pyulog skips corrupt sections without counting them: 1 means 'some were skipped'."""
-        return int(bool(self.ulog.file_corruption))
+        """Damaged sections pyulog reported (at least 1 if it flagged the file as corrupt)."""
+        return max(len(self.warnings), int(bool(self.ulog.file_corruption)))
 
     @property
     def dropouts(self) -> int:
         return len(self.ulog.dropouts)
+
+    def timestamp_counts(self) -> dict[str, int]:
+        clocks = self.clocks.values()
+        return {
+            "absurd": sum(c.absurd for c in clocks),
+            "rejected": sum(c.rejected for c in clocks),
+            "backwards": sum(c.backwards for c in clocks),
+        }
 
     @property
     def vehicle_type(self) -> str:
@@ -73,12 +101,13 @@ class UlogFile:
         counts = {}
         for data in self.ulog.data_list:
             name = data.name if data.multi_id == 0 else f"{data.name}[{data.multi_id}]"
-            mask = self._window(data.data["timestamp"], from_s, to_s)
+            mask = self.window(self.clocks[(data.name, data.multi_id)].t_s, from_s, to_s)
             counts[name] = counts.get(name, 0) + int(np.count_nonzero(mask))
         return dict(sorted(counts.items(), key=lambda item: (-item[1], item[0])))
 
-    def _window(self, t_us: np.ndarray, from_s, to_s) -> np.ndarray:
-        rel = t_us.astype(np.float64) * 1e-6 - self.t0_s
+    def window(self, t_s: np.ndarray, from_s, to_s) -> np.ndarray:
+        """Which of these times [s since boot] fall in [from_s, to_s] after the log's start."""
+        rel = t_s - self.t0_s
         mask = np.ones(len(rel), dtype=bool)
         if from_s is not None:
             mask &= rel >= from_s
@@ -87,10 +116,11 @@ class UlogFile:
         return mask
 
     def topic(self, name: str):
-        """Instance 0 of a topic's data (dict of arrays), or None if not logged."""
+        """Instance 0 of a topic's rows with trusted timestamps (dict of arrays), or None."""
         for data in self.ulog.data_list:
             if data.name == name and data.multi_id == 0:
-                return data.data
+                keep = self.clocks[(name, 0)].trusted
+                return {field: values[keep] for field, values in data.data.items()}
         return None
 
     def iter_samples(
@@ -100,13 +130,12 @@ class UlogFile:
         timed: list[tuple[float, int, TelemetrySample]] = []
         for builder in (_positions, _attitudes, _motor_outputs, _imu, _status):
             for t_s, sample in builder(self):
-                if (from_s is None or t_s - self.t0_s >= from_s) and (
-                    to_s is None or t_s - self.t0_s <= to_s
-                ):
-                    timed.append((t_s, len(timed), sample))
+                timed.append((t_s, len(timed), sample))
         timed.sort(key=lambda item: (item[0], item[1]))
-        for t_s, _, sample in timed:
-            yield t_s, sample
+        keep = self.window(np.array([t for t, _, _ in timed]), from_s, to_s)
+        for (t_s, _, sample), inside in zip(timed, keep.tolist(), strict=True):
+            if inside:
+                yield t_s, sample
 
 
 def read_ulog(path: str | Path) -> UlogFile:
@@ -115,13 +144,22 @@ def read_ulog(path: str | Path) -> UlogFile:
     data = read_log_bytes(path)
     from pyulog import ULog
 
+    printed = io.StringIO()
     try:
-        ulog = ULog(io.BytesIO(data))
+        with contextlib.redirect_stdout(printed):
+            ulog = ULog(io.BytesIO(data))
     except Exception as exc:  # pyulog raises assorted errors on damaged input; all mean "bad log"
         raise LogError(f"{path}: not a readable ULog ({type(exc).__name__}: {exc})") from None
     if not ulog.data_list:
         raise LogError(f"{path}: ULog holds no logged data")
-    return UlogFile(path, ulog)
+    clocks = {
+        (d.name, d.multi_id): clean_times(d.data["timestamp"].astype(np.int64), 0, _MAX_BOOT_US)
+        for d in ulog.data_list
+    }
+    if not any(c.trusted.any() for c in clocks.values()):
+        raise LogError(f"{path}: ULog has no usable timestamps")
+    warnings = tuple(line for line in printed.getvalue().splitlines() if line.strip())
+    return UlogFile(path, ulog, clocks, warnings)
 
 
 def _columns(data: dict, names: list[str]) -> list[list[float]]:
