@@ -143,12 +143,17 @@ class _Scanner:
             return end, msg_id, "crc"
         return end, msg_id, "ok"
 
-    def aligned(self, end: int) -> bool:
-        """Does a record plausibly start at `end` (or does the file end there)?"""
+    def aligned(self, end: int, depth: int = 3) -> bool:
+        """Does a record start at `end` (or the file end there)? A damaged frame is skipped by
+        its header's length only if this holds, so a corrupted length byte cannot make the scan
+        jump over good records: the next record must be CRC-valid, or itself damaged-but-aligned
+        (a few in a row, as when a message definition changed)."""
         if end == self.n:
             return True
-        magic_at = end + TIMESTAMP_LEN
-        return magic_at < self.n and self.buf[magic_at] in (MAGIC_V1, MAGIC_V2)
+        next_end, _, status = self.frame_at(end)
+        if status == "ok":
+            return True
+        return depth > 0 and status in ("crc", "unknown") and self.aligned(next_end, depth - 1)
 
     def run(self) -> None:
         # The aligned, valid case is inlined (it is nearly every record); the rest goes through
