@@ -1,0 +1,108 @@
+"""PX4 ULog through pyulog into the same samples as the tlog path (RflyMAD case), and damaged
+copies of it: a reading with counts, or one LogError, nothing else."""
+
+import random
+
+import numpy as np
+import pytest
+from conftest import SHARED_LOGS
+from scipy.spatial.transform import Rotation
+
+from qball_gcs.core.telemetry import (
+    AttitudeSample,
+    ImuSample,
+    MotorOutputSample,
+    PositionSample,
+    VehicleStatusSample,
+)
+from qball_gcs.io.logfile import LogError
+from qball_gcs.io.ulog import read_ulog
+from qball_gcs.replay import summarise
+
+RFLYMAD = SHARED_LOGS / "rflymad_TestCase_1_1000000000.ulg"
+pytestmark = pytest.mark.skipif(not RFLYMAD.exists(), reason=f"{RFLYMAD.name} not in shared logs")
+
+
+@pytest.fixture(scope="module")
+def rflymad():
+    return read_ulog(RFLYMAD)
+
+
+def rows(log, topic):
+    return len(log.ulog.get_dataset(topic).data["timestamp"])
+
+
+def test_summary_of_the_rflymad_case(rflymad):
+    summary = summarise(RFLYMAD)
+    assert summary["format"] == "ulog" and summary["autopilot"] == "px4"
+    assert summary["vehicle_type"] == "quadrotor"  # MAV_TYPE 2
+    stamps = rflymad.ulog.get_dataset("vehicle_local_position").data["timestamp"]
+    assert summary["duration_s"] == pytest.approx((stamps[-1] - stamps[0]) * 1e-6, abs=0.1)
+    assert summary["messages"] == sum(len(d.data["timestamp"]) for d in rflymad.ulog.data_list)
+    assert summary["streams"]["actuator_outputs"] == rows(rflymad, "actuator_outputs")
+    assert summary["bad_packets"] == 0 and summary["missing"] == ["vehicle_parameters"]
+    assert summary["events"] == []
+
+
+def test_samples_per_topic_and_in_time_order(rflymad):
+    samples = list(rflymad.iter_samples())
+    times = [t for t, _ in samples]
+    assert times == sorted(times)
+    counts = {
+        kind: sum(isinstance(s, kind) for _, s in samples)
+        for kind in (
+            PositionSample,
+            AttitudeSample,
+            MotorOutputSample,
+            ImuSample,
+            VehicleStatusSample,
+        )
+    }
+    assert counts[PositionSample] == rows(rflymad, "vehicle_local_position")
+    assert counts[AttitudeSample] == rows(rflymad, "vehicle_attitude")
+    assert counts[MotorOutputSample] == rows(rflymad, "actuator_outputs")
+    assert counts[ImuSample] == rows(rflymad, "sensor_combined")
+    assert counts[VehicleStatusSample] == rows(rflymad, "vehicle_status")
+    motors = [s for _, s in samples if isinstance(s, MotorOutputSample)]
+    assert len(motors[0].pwm_us) == 6 and all(900 <= v <= 2000 for m in motors for v in m.pwm_us)
+    assert any(s.armed for _, s in samples if isinstance(s, VehicleStatusSample))
+
+
+def test_euler_angles_against_scipy(rflymad):
+    data = rflymad.ulog.get_dataset("vehicle_attitude").data
+    q = np.stack([data[f"q[{i}]"] for i in range(4)], axis=1).astype(np.float64)
+    # scipy wants (x, y, z, w); intrinsic ZYX = yaw, pitch, roll.
+    yaw, pitch, roll = Rotation.from_quat(q[:, [1, 2, 3, 0]]).as_euler("ZYX").T
+    attitude = [s for _, s in rflymad.iter_samples() if isinstance(s, AttitudeSample)]
+    got = np.array([(s.roll_rad, s.pitch_rad, s.yaw_rad) for s in attitude])
+    np.testing.assert_allclose(got[:, 0], roll, atol=1e-5)
+    np.testing.assert_allclose(got[:, 1], pitch, atol=1e-5)
+    np.testing.assert_allclose(np.unwrap(got[:, 2] - yaw), 0.0, atol=1e-5)
+
+
+def test_window_counts(rflymad):
+    summary = summarise(RFLYMAD, from_s=10.0, to_s=20.0)
+    stamps = rflymad.ulog.get_dataset("sensor_combined").data["timestamp"] * 1e-6 - rflymad.t0_s
+    assert summary["streams"]["sensor_combined"] == int(np.sum((stamps >= 10) & (stamps <= 20)))
+    assert summary["duration_s"] == pytest.approx(10.0)
+
+
+def test_damaged_copies_read_or_fail_cleanly(tmp_path):
+    data = RFLYMAD.read_bytes()
+    rng = random.Random(2)
+    copies = [data[:cut] for cut in (17, 3001, len(data) // 3 + 1, len(data) - 5)]
+    for _ in range(3):
+        damaged = bytearray(data)
+        for _ in range(100):
+            damaged[rng.randrange(len(damaged))] ^= 0xFF
+        copies.append(bytes(damaged))
+    for i, copy in enumerate(copies):
+        path = tmp_path / f"damaged{i}.ulg"
+        path.write_bytes(copy)
+        try:
+            log = read_ulog(path)
+        except LogError as exc:
+            assert str(exc).startswith(str(path))
+            continue
+        assert 0 <= log.duration_s <= 40.0  # damaged timestamps rejected, not trusted
+        list(log.iter_samples())
