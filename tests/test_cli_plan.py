@@ -6,9 +6,9 @@ import subprocess
 import sys
 
 import pytest
+from conftest import ROOT
 
 from qball_gcs.cli import main
-from tests.conftest import ROOT
 
 
 def run_plan(capsys, *args):

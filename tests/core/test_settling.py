@@ -4,6 +4,7 @@
 import pytest
 from hypothesis import assume, given, settings
 from hypothesis import strategies as st
+from oracle import worst_relative_excess
 
 from qball_gcs.core.params import PlanningLimits
 from qball_gcs.core.planner import plan_leg
@@ -14,7 +15,6 @@ from qball_gcs.core.settling import (
     settling_time_exact,
     settling_time_paper,
 )
-from tests.core.oracle import worst_relative_excess
 
 FIG1A = PlanningLimits(theta_max_deg=10.0)
 FIG1B = PlanningLimits(u_max=0.028)
