@@ -9,7 +9,7 @@ import argparse
 import sys
 
 from qball_gcs import __version__
-from qball_gcs.commands import plan
+from qball_gcs.commands import connect, plan
 from qball_gcs.config import ConfigError
 from qball_gcs.core.settling import PlanningError
 from qball_gcs.replay_cli import add_replay_command
@@ -38,6 +38,7 @@ def build_parser() -> argparse.ArgumentParser:
     commands = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=OneLineParser)
     commands.required = True
     plan.add_parser(commands)
+    connect.add_parser(commands)
     add_replay_command(commands)
     return parser
 

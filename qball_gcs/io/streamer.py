@@ -1,0 +1,158 @@
+"""Fixed-rate setpoint stream driven by the active trajectory.
+
+Every tick (rate in vehicle time, so a sped-up simulator gets the same setpoints per simulated
+second) samples the active trajectory at vehicle time and sends either
+- SET_POSITION_TARGET_LOCAL_NED with position, velocity and acceleration feed-forward and yaw, or
+- SET_ATTITUDE_TARGET with the flatness attitude and collective thrust (PX4's 0..1 convention).
+Ticks are scheduled on absolute deadlines, so the rate does not drift; a late tick is not
+made up with a burst.
+"""
+
+from __future__ import annotations
+
+import math
+import threading
+import time
+from collections import deque
+from enum import StrEnum
+
+from qball_gcs.core import frames
+from qball_gcs.core.flatness import HEALTHY, feedforward_from_sample, wrench_from_flat
+from qball_gcs.core.params import VehicleParams
+from qball_gcs.core.reference import Trajectory, TrajectorySample
+
+FRAME_LOCAL_NED = 1
+MASK_POS_VEL_ACC_YAW = 0x800  # ignore yaw rate only
+ATTITUDE_MASK_IGNORE_RATES = 0x07
+
+
+class SetpointKind(StrEnum):
+    POSITION = "position"  # position + velocity + acceleration feed-forward
+    ATTITUDE = "attitude"  # attitude + thrust
+
+
+def hold_trajectory(position: tuple[float, float, float, float]) -> Trajectory:
+    """A trajectory that stays at `position` (x, y, z, yaw in the paper frame)."""
+    return Trajectory.between(position, position, 1.0)
+
+
+def position_target(link, target: tuple[int, int], sample: TrajectorySample, time_boot_ms: int):
+    """SET_POSITION_TARGET_LOCAL_NED for one trajectory sample (paper frame -> NED)."""
+    x, y, z, yaw = sample.position
+    vx, vy, vz, _ = sample.velocity
+    ax, ay, az, _ = sample.acceleration
+    return link.mav.set_position_target_local_ned_encode(
+        time_boot_ms, *target, FRAME_LOCAL_NED, MASK_POS_VEL_ACC_YAW,
+        *frames.ned_from_paper(x, y, z), *frames.ned_from_paper(vx, vy, vz),
+        *frames.ned_from_paper(ax, ay, az), -yaw, 0.0,
+    )  # fmt: skip
+
+
+def attitude_target(
+    link, target: tuple[int, int], sample: TrajectorySample, time_boot_ms: int,
+    vehicle: VehicleParams,
+):  # fmt: skip
+    """SET_ATTITUDE_TARGET: flatness attitude (eq 3) and thrust u_z / (4 K pwm_saturation)."""
+    theta, phi, _ = feedforward_from_sample(vehicle, sample, HEALTHY)
+    roll, pitch, yaw = frames.euler_ned_from_paper(phi, theta, sample.position[3])
+    wrench = wrench_from_flat(vehicle, 0.0, 0.0, sample.acceleration[2], 0.0)
+    thrust = wrench.u_z_n / (4.0 * vehicle.thrust_gain_n * vehicle.pwm_saturation)
+    return link.mav.set_attitude_target_encode(
+        time_boot_ms, *target, ATTITUDE_MASK_IGNORE_RATES, quaternion_from_euler(roll, pitch, yaw),
+        0.0, 0.0, 0.0, min(max(thrust, 0.0), 1.0),
+    )  # fmt: skip
+
+
+def quaternion_from_euler(roll: float, pitch: float, yaw: float) -> list[float]:
+    """ZYX Euler angles -> unit quaternion (w, x, y, z), as MAVLink orders it."""
+    cr, sr = math.cos(roll / 2), math.sin(roll / 2)
+    cp, sp = math.cos(pitch / 2), math.sin(pitch / 2)
+    cy, sy = math.cos(yaw / 2), math.sin(yaw / 2)
+    return [
+        cr * cp * cy + sr * sp * sy,
+        sr * cp * cy - cr * sp * sy,
+        cr * sp * cy + sr * cp * sy,
+        cr * cp * sy - sr * sp * cy,
+    ]
+
+
+class SetpointStreamer:
+    """Streams setpoints for the active trajectory from a thread of its own."""
+
+    def __init__(self, vehicle, params: VehicleParams, kind: SetpointKind, rate_hz: float = 50.0):
+        if not 1.0 <= rate_hz <= 200.0:
+            raise ValueError(f"stream rate {rate_hz} Hz is outside 1..200 Hz")
+        self.vehicle = vehicle
+        self.params = params
+        self.kind = kind
+        self.rate_hz = rate_hz
+        self.sent = 0
+        self.send_walls: deque[float] = deque(maxlen=20000)  # for jitter statistics
+        self._trajectory: Trajectory | None = None
+        self._t0_vehicle_s = 0.0
+        self._paused = False
+        self._running = False
+        self._lock = threading.Lock()
+        self._thread: threading.Thread | None = None
+
+    def follow(self, trajectory: Trajectory, t0_vehicle_s: float) -> None:
+        """From now on stream `trajectory`, its t = 0 being vehicle time t0_vehicle_s."""
+        with self._lock:
+            self._trajectory, self._t0_vehicle_s = trajectory, t0_vehicle_s
+
+    def hold(self, position: tuple[float, float, float, float]) -> None:
+        self.follow(hold_trajectory(position), self.vehicle.clock.now())
+
+    def current(self) -> tuple[Trajectory | None, float]:
+        with self._lock:
+            return self._trajectory, self._t0_vehicle_s
+
+    def reference_now(self) -> TrajectorySample | None:
+        """Where the active trajectory says the vehicle should be now."""
+        trajectory, t0 = self.current()
+        return None if trajectory is None else trajectory.at(self.vehicle.clock.now() - t0)
+
+    def pause(self) -> None:
+        self._paused = True
+
+    def resume(self) -> None:
+        self._paused = False
+
+    def start(self) -> None:
+        self._running = True
+        self._thread = threading.Thread(target=self._loop, name="setpoints", daemon=True)
+        self._thread.start()
+
+    def stop(self) -> None:
+        self._running = False
+        if self._thread is not None:
+            self._thread.join(timeout=2.0)
+
+    def _loop(self) -> None:
+        next_wall = time.monotonic()
+        while self._running:
+            if not self._paused:
+                self._tick()
+            period_wall = 1.0 / (self.rate_hz * max(self.vehicle.clock.rate(), 1e-3))
+            next_wall += period_wall
+            delay = next_wall - time.monotonic()
+            if delay > 0:
+                time.sleep(delay)
+            else:
+                next_wall = time.monotonic()  # late: carry on from now, no burst
+
+    def _tick(self) -> None:
+        trajectory, t0 = self.current()
+        if trajectory is None:
+            return
+        t_vehicle = self.vehicle.clock.now()
+        sample = trajectory.at(t_vehicle - t0)
+        target = (self.vehicle.identity.system_id, self.vehicle.identity.component_id)
+        boot_ms = int(t_vehicle * 1000) & 0xFFFFFFFF
+        if self.kind is SetpointKind.POSITION:
+            message = position_target(self.vehicle.link, target, sample, boot_ms)
+        else:
+            message = attitude_target(self.vehicle.link, target, sample, boot_ms, self.params)
+        self.vehicle.link.send(message)
+        self.sent += 1
+        self.send_walls.append(time.monotonic())

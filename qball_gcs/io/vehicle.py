@@ -1,0 +1,309 @@
+"""A connected vehicle: who it is, what it reports, and the commands a ground station sends.
+
+Runs a receiver thread that keeps the latest telemetry (through io/codec.py), the vehicle clock,
+heartbeat times (for link-loss detection) and command acknowledgements, and a 1 Hz ground-station
+heartbeat. PX4 and ArduPilot differences live in io/modes.py and here, nowhere else.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import math
+import threading
+import time
+from dataclasses import dataclass
+
+from qball_gcs.core.telemetry import (
+    AttitudeSample,
+    ImuSample,
+    MotorOutputSample,
+    PositionSample,
+    VehicleStatusSample,
+)
+from qball_gcs.io.codec import TelemetryCodec, is_vehicle_heartbeat
+from qball_gcs.io.link import Link
+from qball_gcs.io.modes import Autopilot, Mode, mode_name, mode_of, set_mode_params
+from qball_gcs.io.vehicle_clock import VehicleClock
+
+MAV_CMD_NAV_LAND = 21
+MAV_CMD_NAV_TAKEOFF = 22
+MAV_CMD_DO_SET_MODE = 176
+MAV_CMD_COMPONENT_ARM_DISARM = 400
+MAV_CMD_SET_MESSAGE_INTERVAL = 511
+MAV_CMD_REQUEST_MESSAGE = 512
+MAV_RESULT_ACCEPTED = 0
+MAV_RESULT_IN_PROGRESS = 5
+MAV_TYPE_GCS = 6
+MAV_AUTOPILOT_INVALID = 8
+MAV_LANDED_STATE_ON_GROUND = 1
+AUTOPILOT_VERSION_ID = 148
+QBALL_SITL_UID_PREFIX = 0x51424C4C5834  # "QBLLX4": qball-sitl's AUTOPILOT_VERSION.uid
+
+# What the estimator, the streamer and the mission logic read, at these rates [Hz].
+TELEMETRY_RATES_HZ = {
+    "LOCAL_POSITION_NED": 50.0,
+    "ATTITUDE": 100.0,
+    "SERVO_OUTPUT_RAW": 50.0,
+    "HIGHRES_IMU": 100.0,
+    "EXTENDED_SYS_STATE": 5.0,
+    "SYS_STATUS": 2.0,
+}
+
+
+class VehicleError(Exception):
+    """The vehicle did not answer or refused; the message is for the user."""
+
+
+@dataclass(frozen=True)
+class Identity:
+    system_id: int
+    component_id: int
+    autopilot: Autopilot
+    vehicle_type: int
+    is_qball_sitl: bool = False
+
+    @property
+    def name(self) -> str:
+        return "qball-sitl" if self.is_qball_sitl else self.autopilot.value
+
+
+class Vehicle:
+    """One vehicle on one link. Start with `Vehicle.connect(link, timeout_s)`."""
+
+    def __init__(self, link: Link, identity: Identity, *, heartbeat_timeout_s: float = 1.5):
+        self.link = link
+        self.identity = identity
+        self.clock = VehicleClock()
+        self.heartbeat_timeout_s = heartbeat_timeout_s
+        self._codec = TelemetryCodec()
+        self._lock = threading.Condition()
+        self._latest: dict[type, object] = {}
+        self._acks: dict[int, int] = {}
+        self._last_heartbeat_wall = time.monotonic()
+        self._custom_mode = 0
+        self._armed = False
+        self._landed_state = 0
+        self._listeners = []
+        self._running = True
+        self._threads = [
+            threading.Thread(target=self._receive_loop, name="mavlink-rx", daemon=True),
+            threading.Thread(target=self._heartbeat_loop, name="gcs-heartbeat", daemon=True),
+        ]
+        for thread in self._threads:
+            thread.start()
+
+    # --- connection ----------------------------------------------------------------------
+
+    @classmethod
+    def connect(cls, link: Link, timeout_s: float = 10.0) -> Vehicle:
+        """Wait for an autopilot's heartbeat (and its AUTOPILOT_VERSION), then start."""
+        deadline = time.monotonic() + timeout_s
+        heartbeat = None
+        while time.monotonic() < deadline:
+            _send_gcs_heartbeat(link)  # udpout / tcp peers only answer once they hear us
+            message = link.recv(0.5)
+            if _is_autopilot_heartbeat(message):
+                heartbeat = message
+                break
+        if heartbeat is None:
+            raise VehicleError(
+                f"no autopilot heartbeat on {link.url} within {timeout_s:g} s: "
+                "is the vehicle (or qball-sitl) running and sending to this address?"
+            )
+        system_id, component_id = heartbeat.get_srcSystem(), heartbeat.get_srcComponent()
+        autopilot = Autopilot.from_heartbeat(heartbeat.autopilot)
+        uid = _autopilot_uid(link, system_id, component_id, min(2.0, deadline - time.monotonic()))
+        is_sitl = uid is not None and uid >> 16 == QBALL_SITL_UID_PREFIX
+        identity = Identity(system_id, component_id, autopilot, heartbeat.type, is_sitl)
+        vehicle = cls(link, identity)
+        vehicle._on_heartbeat(heartbeat)
+        return vehicle
+
+    def close(self) -> None:
+        self._running = False
+        for thread in self._threads:
+            thread.join(timeout=2.0)
+
+    def add_listener(self, callback) -> None:
+        """callback(sample) for every telemetry sample, from the receiver thread."""
+        self._listeners.append(callback)
+
+    # --- state ---------------------------------------------------------------------------
+
+    @property
+    def link_alive(self) -> bool:
+        return time.monotonic() - self._last_heartbeat_wall < self.heartbeat_timeout_s
+
+    @property
+    def armed(self) -> bool:
+        return self._armed
+
+    @property
+    def mode(self) -> Mode | None:
+        return mode_of(self.identity.autopilot, self._custom_mode)
+
+    @property
+    def mode_name(self) -> str:
+        return mode_name(self.identity.autopilot, self._custom_mode)
+
+    @property
+    def on_ground(self) -> bool:
+        return self._landed_state == MAV_LANDED_STATE_ON_GROUND
+
+    def latest(self, kind: type):
+        """The newest sample of a kind (PositionSample, AttitudeSample, ...), or None."""
+        return self._latest.get(kind)
+
+    def position(self) -> PositionSample | None:
+        return self._latest.get(PositionSample)
+
+    def wait_for(self, predicate, timeout_s: float, what: str) -> None:
+        """Block until predicate() is true (checked on every message), or raise VehicleError."""
+        deadline = time.monotonic() + timeout_s
+        with self._lock:
+            while not predicate():
+                remaining = deadline - time.monotonic()
+                if remaining <= 0:
+                    raise VehicleError(f"timed out after {timeout_s:g} s waiting for {what}")
+                self._lock.wait(min(remaining, 0.1))
+
+    # --- commands ------------------------------------------------------------------------
+
+    def command(self, command_id: int, *params: float, timeout_s: float = 1.5, retries: int = 3):
+        """COMMAND_LONG with up to 7 params; waits for COMMAND_ACK and raises unless accepted."""
+        values = [*params, *([0.0] * (7 - len(params)))]
+        for attempt in range(retries):
+            with self._lock:
+                self._acks.pop(command_id, None)
+            self.link.send(
+                self.link.mav.command_long_encode(
+                    self.identity.system_id,
+                    self.identity.component_id,
+                    command_id,
+                    attempt,
+                    *values,
+                )
+            )
+            deadline = time.monotonic() + timeout_s
+            with self._lock:
+                while command_id not in self._acks and time.monotonic() < deadline:
+                    self._lock.wait(0.05)
+                result = self._acks.pop(command_id, None)
+            if result in (MAV_RESULT_ACCEPTED, MAV_RESULT_IN_PROGRESS):
+                return
+            if result is not None:
+                raise VehicleError(f"command {command_id} refused by the vehicle (result {result})")
+        raise VehicleError(f"command {command_id}: no acknowledgement after {retries} tries")
+
+    def request_telemetry(self, rates_hz: dict[str, float] = TELEMETRY_RATES_HZ) -> None:
+        """SET_MESSAGE_INTERVAL for each stream; a stream the vehicle refuses is not fatal."""
+        from pymavlink.dialects.v20 import ardupilotmega as mavlink
+
+        for name, hz in rates_hz.items():
+            message_id = getattr(mavlink, f"MAVLINK_MSG_ID_{name}")
+            # A refusal is not fatal: an older autopilot streams at its own rates.
+            with contextlib.suppress(VehicleError):
+                self.command(MAV_CMD_SET_MESSAGE_INTERVAL, message_id, 1e6 / hz, retries=2)
+
+    def set_mode(self, mode: Mode) -> None:
+        self.command(MAV_CMD_DO_SET_MODE, *set_mode_params(self.identity.autopilot, mode))
+        self.wait_for(lambda: self.mode is mode, 3.0, f"mode {mode.value}")
+
+    def arm(self) -> None:
+        self.command(MAV_CMD_COMPONENT_ARM_DISARM, 1.0)
+        self.wait_for(lambda: self._armed, 3.0, "the vehicle to report armed")
+
+    def disarm(self) -> None:
+        self.command(MAV_CMD_COMPONENT_ARM_DISARM, 0.0)
+        self.wait_for(lambda: not self._armed, 3.0, "the vehicle to report disarmed")
+
+    def takeoff(self, altitude_m: float) -> None:
+        """ArduPilot GUIDED: climb to altitude_m above home (param7)."""
+        nan = math.nan if self.identity.autopilot is Autopilot.PX4 else 0.0
+        self.command(MAV_CMD_NAV_TAKEOFF, 0.0, 0.0, 0.0, nan, nan, nan, altitude_m)
+
+    # --- receiving -----------------------------------------------------------------------
+
+    def _receive_loop(self) -> None:
+        while self._running:
+            message = self.link.recv(0.2)
+            if message is None:
+                continue
+            if message.get_srcSystem() != self.identity.system_id:
+                continue
+            with self._lock:
+                self._dispatch(message)
+                self._lock.notify_all()
+
+    def _dispatch(self, message) -> None:
+        kind = message.get_type()
+        if kind == "HEARTBEAT":
+            if message.get_srcComponent() == self.identity.component_id:
+                self._on_heartbeat(message)
+            return
+        if kind == "COMMAND_ACK":
+            self._acks[message.command] = message.result
+            return
+        if kind == "EXTENDED_SYS_STATE":
+            self._landed_state = message.landed_state
+            return
+        sample = self._codec.decode(message)
+        if sample is None or isinstance(sample, VehicleStatusSample):
+            return
+        if isinstance(sample, PositionSample | AttitudeSample | MotorOutputSample | ImuSample):
+            self.clock.observe(sample.t_vehicle_s)
+        self._latest[type(sample)] = sample
+        for listener in self._listeners:
+            listener(sample)
+
+    def _on_heartbeat(self, message) -> None:
+        self._codec.decode(message)
+        self._last_heartbeat_wall = time.monotonic()
+        self._custom_mode = message.custom_mode
+        self._armed = bool(message.base_mode & 128)
+
+    def _heartbeat_loop(self) -> None:
+        while self._running:
+            _send_gcs_heartbeat(self.link)
+            for _ in range(10):
+                if not self._running:
+                    return
+                time.sleep(0.1)
+
+
+def _is_autopilot_heartbeat(message) -> bool:
+    return (
+        message is not None
+        and message.get_type() == "HEARTBEAT"
+        and is_vehicle_heartbeat(message)
+        and Autopilot.from_heartbeat(message.autopilot) is not None
+    )
+
+
+def _send_gcs_heartbeat(link: Link) -> None:
+    link.send(link.mav.heartbeat_encode(MAV_TYPE_GCS, MAV_AUTOPILOT_INVALID, 0, 0, 4))
+
+
+def _autopilot_uid(link: Link, system_id: int, component_id: int, timeout_s: float) -> int | None:
+    """Ask for AUTOPILOT_VERSION once and return its uid, or None if it does not come."""
+    link.send(
+        link.mav.command_long_encode(
+            system_id,
+            component_id,
+            MAV_CMD_REQUEST_MESSAGE,
+            0,
+            AUTOPILOT_VERSION_ID,
+            0,
+            0,
+            0,
+            0,
+            0,
+            0,
+        )
+    )
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        message = link.recv(max(0.0, deadline - time.monotonic()))
+        if message is not None and message.get_type() == "AUTOPILOT_VERSION":
+            return message.uid
+    return None

@@ -1,0 +1,76 @@
+"""Missions: TOML files (configs/missions/) validated by pydantic, errors naming the field.
+
+A mission names a vehicle preset, a flight altitude, planning limits and legs whose targets are
+in the vehicle's local NED frame (north_m, east_m; the altitude is the mission's unless a leg
+sets its own).
+"""
+
+from __future__ import annotations
+
+from enum import StrEnum
+from pathlib import Path
+
+from pydantic import BaseModel, ConfigDict, Field
+
+from qball_gcs.config import (
+    ConfigError,
+    VehicleConfig,
+    load_vehicle_config,
+    validate_file,
+)
+from qball_gcs.core.params import PlanningLimits
+from qball_gcs.core.settling import Mode
+from qball_gcs.io.streamer import SetpointKind
+
+_SOURCE_MISSIONS = Path(__file__).resolve().parent.parent / "configs" / "missions"
+
+
+class OnLinkReturn(StrEnum):
+    RESUME = "resume"  # re-plan from the current state (eq 8) and go on
+    LAND = "land"
+
+
+class Leg(BaseModel):
+    model_config = ConfigDict(frozen=True, extra="forbid")
+
+    north_m: float
+    east_m: float = 0.0
+    altitude_m: float | None = Field(None, gt=0.0, le=100.0)
+    yaw_deg: float = 0.0
+
+
+class Mission(BaseModel):
+    model_config = ConfigDict(frozen=True, extra="forbid")
+
+    name: str = "mission"
+    vehicle: str = "qball_x4"
+    altitude_m: float = Field(0.3, gt=0.0, le=100.0, description="flight altitude above home [m]")
+    plan_mode: Mode = Mode.EXACT
+    setpoint: SetpointKind = SetpointKind.POSITION
+    stream_rate_hz: float = Field(50.0, ge=1.0, le=200.0)
+    settle_s: float = Field(3.0, ge=0.0, description="hover after each leg's settling time [s]")
+    on_link_return: OnLinkReturn = OnLinkReturn.RESUME
+    link_wait_s: float = Field(30.0, gt=0.0, description="how long to wait for a lost link [s]")
+    limits: PlanningLimits = PlanningLimits()
+    legs: list[Leg] = Field(min_length=1)
+
+
+def resolve_mission_path(name_or_path: str | Path) -> Path:
+    given = Path(name_or_path)
+    if given.is_file():
+        return given
+    stem = given.name if given.suffix == ".toml" else f"{given.name}.toml"
+    for folder in (Path.cwd() / "configs" / "missions", _SOURCE_MISSIONS):
+        if given.parent == Path(".") and (folder / stem).is_file():
+            return folder / stem
+    raise ConfigError(f"{given}: no such mission file")
+
+
+def load_mission(name_or_path: str | Path) -> tuple[Mission, VehicleConfig]:
+    """The validated mission and the vehicle preset it names."""
+    path = resolve_mission_path(name_or_path)
+    mission = validate_file(path, Mission)
+    vehicle_ref = Path(mission.vehicle)
+    if not vehicle_ref.is_absolute() and (path.parent / vehicle_ref).is_file():
+        vehicle_ref = path.parent / vehicle_ref
+    return mission, load_vehicle_config(vehicle_ref)  # type: ignore[return-value]
