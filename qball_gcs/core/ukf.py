@@ -1,0 +1,440 @@
+"""Unscented Kalman filter estimating the Qball-X4 state and each rotor's loss of effectiveness.
+
+Paper section III.C: the losses w1..w4 are estimated as random-walk parameters by a UKF over the
+nonlinear model. The filter state, shape (20,), is the 16-state model state of
+`qball_gcs.core.model` (x, y, z, vx, vy, vz, phi, theta, psi, p, q, r, motor PWM m1..m4) followed
+by w1..w4. Everything is in the paper's frame (world x fwd / y left / z up, body x fwd / y left /
+z up); callers convert MAVLink NED/FRD values with `qball_gcs.core.frames` first.
+
+The input is the commanded rotor PWM (dimensionless, zero-order hold between samples); the motor
+lag and the PWM saturation are inside the model, so the filter predicts with exactly the
+code the SITL plant integrates (`model.rk4_step`).
+
+filterpy does the filtering: its Merwe scaled sigma points, weights, unscented transform and
+update. Only the sigma-point propagation is ours: `propagate_sigmas` pushes all 41 sigma points
+through the model in one compiled call (filterpy would call a Python f(x) 41 times).
+
+Bounds on w: the mean of w is projected onto [0, 1] after every predict and update (state
+clipping). Sigma points are left as drawn: the model is linear in w, so a sigma point slightly
+below 0 is a harmless "gain above nominal", and clipping the points would shrink the covariance
+and bias the mean of a healthy rotor upwards.
+
+Time is vehicle time in seconds. Each sample predicts the filter to its own time stamp:
+a sample older than the filter time is dropped and counted, a sample at the filter time skips the
+predict, a repeated (stream, time stamp) pair is dropped as a duplicate, and a long gap is
+predicted in several steps of at most `max_predict_step_s`.
+"""
+
+from __future__ import annotations
+
+import math
+import operator
+from dataclasses import dataclass
+
+import numpy as np
+from filterpy.kalman import MerweScaledSigmaPoints, UnscentedKalmanFilter
+from numba import njit
+from pydantic import BaseModel, ConfigDict, Field
+
+from qball_gcs.core import model
+from qball_gcs.core.params import VehicleParams
+
+N_LOSS = 4
+N_FILTER = model.N_STATE + N_LOSS
+ILOSS = model.N_STATE  # index of w1 in the filter state
+STREAMS = ("pwm", "position", "attitude", "imu")
+
+
+class UkfTuning(BaseModel):
+    """Filter tuning. Process noise is a continuous-time density: Q = q * dt per state.
+
+    Measurement noise is given as a standard deviation per axis.
+    """
+
+    model_config = ConfigDict(frozen=True, extra="forbid")
+
+    alpha: float = Field(0.5, gt=0, le=1, description="Merwe sigma-point spread")
+    beta: float = Field(2.0, ge=0, description="Merwe prior-distribution term (2: Gaussian)")
+    kappa: float = Field(0.0, description="Merwe secondary scaling")
+    q_position_m2_s: float = Field(1e-6, gt=0)
+    q_velocity_m2_s3: float = Field(1e-3, gt=0)
+    q_angle_rad2_s: float = Field(1e-6, gt=0)
+    q_rate_rad2_s3: float = Field(1e-2, gt=0)
+    q_motor_1_s: float = Field(1e-8, gt=0, description="motor PWM state [PWM^2 / s]")
+    q_loss_1_s: float = Field(2e-2, gt=0, description="random-walk rate of w [1 / s]")
+    r_position_m: float = Field(2e-3, gt=0, description="motion capture / LOCAL_POSITION_NED")
+    r_attitude_rad: float = Field(5e-3, gt=0, description="ATTITUDE roll, pitch, yaw")
+    r_gyro_rad_s: float = Field(1e-2, gt=0, description="IMU body rates")
+    r_accel_m_s2: float = Field(5e-2, gt=0, description="IMU specific force")
+    p0_position_m: float = Field(0.05, gt=0, description="initial standard deviations")
+    p0_velocity_m_s: float = Field(0.05, gt=0)
+    p0_angle_rad: float = Field(0.02, gt=0)
+    p0_rate_rad_s: float = Field(0.02, gt=0)
+    p0_motor: float = Field(1e-3, gt=0)
+    p0_loss: float = Field(0.05, gt=0)
+    max_rk4_step_s: float = Field(0.01, gt=0, description="integration step inside f(x)")
+    max_predict_step_s: float = Field(0.05, gt=0, description="longer gaps: several predicts")
+    pwm_timeout_s: float = Field(0.5, gt=0, description="older input means stream is stale")
+    position_timeout_s: float = Field(0.5, gt=0)
+    attitude_timeout_s: float = Field(0.5, gt=0)
+    imu_timeout_s: float = Field(0.5, gt=0)
+    required_streams: tuple[str, ...] = Field(STREAMS, description=f"subset of {STREAMS}")
+
+    def process_density(self) -> np.ndarray:
+        """Diagonal of the process-noise density, shape (20,)."""
+        groups = (
+            (self.q_position_m2_s, 3),
+            (self.q_velocity_m2_s3, 3),
+            (self.q_angle_rad2_s, 3),
+            (self.q_rate_rad2_s3, 3),
+            (self.q_motor_1_s, 4),
+            (self.q_loss_1_s, 4),
+        )
+        return np.concatenate([np.full(n, q) for q, n in groups])
+
+    def initial_std(self) -> np.ndarray:
+        """Diagonal of the initial standard deviation, shape (20,)."""
+        groups = (
+            (self.p0_position_m, 3),
+            (self.p0_velocity_m_s, 3),
+            (self.p0_angle_rad, 3),
+            (self.p0_rate_rad_s, 3),
+            (self.p0_motor, 4),
+            (self.p0_loss, 4),
+        )
+        return np.concatenate([np.full(n, s) for s, n in groups])
+
+
+@dataclass(frozen=True)
+class Estimate:
+    """Filter output at vehicle time `t_s`: model state (16,), losses w1..w4 and their sigmas."""
+
+    t_s: float
+    state: np.ndarray
+    loss: np.ndarray
+    loss_sigma: np.ndarray
+
+
+@dataclass(frozen=True)
+class StreamStatus:
+    """Which required streams are missing (never seen) or stale (older than their timeout)."""
+
+    t_s: float
+    missing: tuple[str, ...]
+    stale: tuple[str, ...]
+
+    @property
+    def ok(self) -> bool:
+        return not self.missing and not self.stale
+
+
+@dataclass(frozen=True)
+class SampleCounts:
+    """What happened to the samples fed in, per outcome."""
+
+    accepted: int
+    out_of_order: int
+    duplicate: int
+    long_gaps: int
+
+
+@njit(cache=True)
+def propagate_sigmas(sigmas, seg_dt_s, seg_pwm, consts, max_step_s):
+    """Push every sigma point (rows of `sigmas`, shape (n, 20)) through the model.
+
+    The input is piecewise constant: `seg_pwm[k]` (4,) held for `seg_dt_s[k]` seconds, in order.
+    w is a random walk, so its part of each sigma point is carried unchanged.
+    """
+    n_sigma = sigmas.shape[0]
+    out = np.empty_like(sigmas)
+    for i in range(n_sigma):
+        state = sigmas[i, :ILOSS].copy()
+        loss = sigmas[i, ILOSS:].copy()
+        for k in range(seg_dt_s.shape[0]):
+            n_steps = max(1, int(math.ceil(seg_dt_s[k] / max_step_s - 1e-9)))
+            h = seg_dt_s[k] / n_steps
+            for _ in range(n_steps):
+                state = model.rk4_step(state, seg_pwm[k], loss, consts, h)
+        out[i, :ILOSS] = state
+        out[i, ILOSS:] = loss
+    return out
+
+
+# Measurement functions, called by filterpy once per sigma point: plain slicing is the fastest.
+_h_position = operator.itemgetter(slice(model.IX, model.IX + 3))
+_h_attitude = operator.itemgetter(slice(model.IPHI, model.IPHI + 3))
+_h_rates = operator.itemgetter(slice(model.IP, model.IP + 3))
+
+
+def _imu_of_sigmas(sigmas, thrust_per_kg):
+    """Body rates and specific force of every sigma point, shape (n, 6).
+
+    Without drag the specific force is thrust / mass along body z: K sum((1 - w_i) m_i) / m.
+    """
+    out = np.zeros((sigmas.shape[0], 6))
+    out[:, 0:3] = sigmas[:, model.IP : model.IP + 3]
+    motors, loss = sigmas[:, model.IMOTOR : ILOSS], sigmas[:, ILOSS:]
+    out[:, 5] = thrust_per_kg * np.sum((1.0 - loss) * motors, axis=1)
+    return out
+
+
+class _RowsInOrder:
+    """An hx for filterpy's per-sigma-point loop that hands out precomputed rows.
+
+    filterpy's `update` calls hx once per row of `sigmas_f`, in order; computing all rows in one
+    array operation first is ~20x cheaper than a Python h(x) per point.
+    """
+
+    def __init__(self, rows):
+        self._rows = iter(rows)
+
+    def __call__(self, _sigma):
+        return next(self._rows)
+
+
+class _VectorSigmaPoints(MerweScaledSigmaPoints):
+    """filterpy's Merwe points and weights; the points built in one array operation.
+
+    Same values as `MerweScaledSigmaPoints.sigma_points` (rows x, x + U_k, x - U_k with U the
+    upper Cholesky factor of (lambda + n) P), without its Python loop over the state.
+    """
+
+    def sigma_points(self, x, P):
+        n = self.n
+        lambda_ = self.alpha**2 * (n + self.kappa) - n
+        upper = np.linalg.cholesky((lambda_ + n) * P).T
+        return np.vstack((x, x + upper, x - upper))
+
+
+class _BatchSigmaUKF(UnscentedKalmanFilter):
+    """filterpy's UKF with the sigma points propagated in one compiled call.
+
+    `predict(dt, segments=...)` passes the piecewise-constant input to `compute_process_sigmas`
+    through filterpy's own **fx_args channel. The cross-covariance is the same sum as filterpy's,
+    as one matrix product instead of a Python loop over the sigma points.
+    """
+
+    def __init__(self, consts, max_step_s, **kwargs):
+        super().__init__(**kwargs)
+        self._consts = consts
+        self._max_step_s = max_step_s
+
+    def compute_process_sigmas(self, dt, fx=None, seg_dt_s=None, seg_pwm=None):
+        sigmas = self.points_fn.sigma_points(self.x, self.P)
+        self.sigmas_f = propagate_sigmas(sigmas, seg_dt_s, seg_pwm, self._consts, self._max_step_s)
+
+    def cross_variance(self, x, z, sigmas_f, sigmas_h):
+        dx = self.residual_x(sigmas_f, x)
+        dz = self.residual_z(sigmas_h, z)
+        return (dx * self.Wc[:, None]).T @ dz
+
+
+def _unused_fx(x, dt):  # filterpy requires an fx; ours is compute_process_sigmas
+    raise AssertionError("sigma points are propagated by propagate_sigmas")
+
+
+class RotorLossEstimator:
+    """UKF over the model state and w1..w4, fed by PWM, position, attitude and IMU samples.
+
+    Every `update_*` / `input_pwm` call returns True if the sample was used and False if it was
+    dropped (out of order or duplicate; see `counts`).
+    """
+
+    def __init__(
+        self,
+        params: VehicleParams,
+        tuning: UkfTuning | None = None,
+        *,
+        state0: np.ndarray | None = None,
+        t0_s: float = 0.0,
+        loss0: np.ndarray | None = None,
+    ):
+        self.tuning = tuning or UkfTuning()
+        unknown = set(self.tuning.required_streams) - set(STREAMS)
+        if unknown:
+            raise ValueError(f"unknown required streams {sorted(unknown)}; known: {STREAMS}")
+        self._params = params
+        self._consts = model.model_constants(params)
+        self._thrust_per_kg = params.thrust_gain_n / params.mass_kg
+        points = _VectorSigmaPoints(
+            N_FILTER, alpha=self.tuning.alpha, beta=self.tuning.beta, kappa=self.tuning.kappa
+        )
+        self._ukf = _BatchSigmaUKF(
+            self._consts,
+            self.tuning.max_rk4_step_s,
+            dim_x=N_FILTER,
+            dim_z=3,
+            dt=0.01,
+            hx=_h_position,
+            fx=_unused_fx,
+            points=points,
+        )
+        x0 = np.zeros(N_FILTER)
+        x0[:ILOSS] = model.hover_state(params) if state0 is None else np.asarray(state0, float)
+        x0[ILOSS:] = 0.0 if loss0 is None else np.asarray(loss0, float)
+        self._ukf.x = x0
+        self._ukf.P = np.diag(self.tuning.initial_std() ** 2)
+        self._q_density = self.tuning.process_density()
+        self._r = {
+            "position": np.eye(3) * self.tuning.r_position_m**2,
+            "attitude": np.eye(3) * self.tuning.r_attitude_rad**2,
+            "rates": np.eye(3) * self.tuning.r_gyro_rad_s**2,
+            "imu": np.diag([self.tuning.r_gyro_rad_s**2] * 3 + [self.tuning.r_accel_m_s2**2] * 3),
+        }
+        self._t_s = float(t0_s)
+        self._pwm: np.ndarray | None = None  # input in force from the filter time on
+        self._pending: list[tuple[float, np.ndarray]] = []  # later inputs, by time
+        self._last_seen: dict[str, float] = {}
+        self._accepted = self._out_of_order = self._duplicate = self._long_gaps = 0
+        self._sigmas_fresh = False
+        self.last_nis: dict[str, float] = {}
+
+    # ---- inputs and measurements ------------------------------------------------------------
+
+    def input_pwm(self, t_s: float, pwm) -> bool:
+        """Commanded rotor PWM (4,), dimensionless, applied from `t_s` until the next sample."""
+        t_s = float(t_s)
+        latest = self._pending[-1][0] if self._pending else self._t_s
+        if not self._admit("pwm", t_s, latest):
+            return False
+        pwm = np.array(pwm, dtype=np.float64).reshape(4)
+        if t_s == self._t_s:
+            self._pwm = pwm
+        else:
+            self._pending.append((t_s, pwm))
+        return True
+
+    def update_position(self, t_s: float, xyz_m) -> bool:
+        """World position (3,) [m], paper frame."""
+        return self._measure("position", t_s, np.asarray(xyz_m, float), _h_position)
+
+    def update_attitude(self, t_s: float, euler_rad) -> bool:
+        """Euler angles (phi, theta, psi) [rad], paper frame. Yaw is unwrapped to the estimate."""
+        z = np.array(euler_rad, dtype=np.float64)
+        psi_est = self._ukf.x[model.IPSI]
+        z[2] = psi_est + math.remainder(z[2] - psi_est, 2.0 * math.pi)
+        return self._measure("attitude", t_s, z, _h_attitude)
+
+    def update_imu(self, t_s: float, rates_rad_s, specific_force_m_s2=None) -> bool:
+        """Body rates (p, q, r) [rad/s] and optionally specific force (3,) [m/s^2], body frame."""
+        rates = np.asarray(rates_rad_s, float)
+        if specific_force_m_s2 is None:
+            return self._measure("imu", t_s, rates, _h_rates, r_key="rates")
+        z = np.concatenate([rates, np.asarray(specific_force_m_s2, float)])
+        return self._measure("imu", t_s, z, None)
+
+    # ---- outputs ------------------------------------------------------------------------------
+
+    @property
+    def t_s(self) -> float:
+        """Vehicle time the estimate refers to [s]."""
+        return self._t_s
+
+    def estimate(self) -> Estimate:
+        x, p = self._ukf.x, self._ukf.P
+        return Estimate(
+            t_s=self._t_s,
+            state=x[:ILOSS].copy(),
+            loss=x[ILOSS:].copy(),
+            loss_sigma=np.sqrt(np.clip(np.diag(p)[ILOSS:], 0.0, None)),
+        )
+
+    @property
+    def covariance(self) -> np.ndarray:
+        """Full filter covariance (20, 20), a copy."""
+        return self._ukf.P.copy()
+
+    @property
+    def counts(self) -> SampleCounts:
+        return SampleCounts(self._accepted, self._out_of_order, self._duplicate, self._long_gaps)
+
+    def stream_status(self, t_s: float | None = None) -> StreamStatus:
+        """Required streams never seen, or not seen within their timeout before `t_s`."""
+        now = self._t_s if t_s is None else float(t_s)
+        timeouts = {
+            "pwm": self.tuning.pwm_timeout_s,
+            "position": self.tuning.position_timeout_s,
+            "attitude": self.tuning.attitude_timeout_s,
+            "imu": self.tuning.imu_timeout_s,
+        }
+        required = self.tuning.required_streams
+        missing = tuple(s for s in required if s not in self._last_seen)
+        stale = tuple(
+            s for s in required if s in self._last_seen and now - self._last_seen[s] > timeouts[s]
+        )
+        return StreamStatus(now, missing, stale)
+
+    # ---- internals ----------------------------------------------------------------------------
+
+    def _admit(self, stream: str, t_s: float, not_before_s: float) -> bool:
+        if self._last_seen.get(stream) == t_s:
+            self._duplicate += 1
+            return False
+        if t_s < not_before_s:
+            self._out_of_order += 1
+            return False
+        self._last_seen[stream] = t_s
+        self._accepted += 1
+        return True
+
+    def _measure(self, stream, t_s, z, hx, r_key=None) -> bool:
+        """Predict to `t_s` and update with `z`; hx None means the IMU with specific force."""
+        t_s = float(t_s)
+        if not self._admit(stream, t_s, self._t_s):
+            return False
+        self._predict_to(t_s)
+        ukf = self._ukf
+        if not self._sigmas_fresh:  # a second update at the same time, or x was clipped
+            ukf.sigmas_f = ukf.points_fn.sigma_points(ukf.x, ukf.P)
+        if hx is None:
+            hx = _RowsInOrder(_imu_of_sigmas(ukf.sigmas_f, self._thrust_per_kg))
+        ukf.update(z, R=self._r[r_key or stream], hx=hx)
+        self._constrain()
+        self._sigmas_fresh = False
+        self.last_nis[stream] = float(ukf.y @ ukf.SI @ ukf.y)
+        return True
+
+    def _predict_to(self, t_s: float) -> None:
+        """Predict from the filter time to `t_s` with the input schedule; no-op if equal."""
+        if t_s <= self._t_s:
+            return
+        if self._pwm is None and not self._pending:
+            self._t_s = t_s  # no input yet: nothing to predict with, measurements still update
+            return
+        if t_s - self._t_s > self.tuning.max_predict_step_s:
+            self._long_gaps += 1
+        while self._t_s < t_s:
+            t_end = min(t_s, self._t_s + self.tuning.max_predict_step_s)
+            self._predict_chunk(t_end)
+
+    def _predict_chunk(self, t_end_s: float) -> None:
+        seg_dt, seg_pwm = [], []
+        t = self._t_s
+        while self._pending and self._pending[0][0] <= t_end_s:
+            t_next, pwm_next = self._pending.pop(0)
+            if self._pwm is not None and t_next > t:
+                seg_dt.append(t_next - t)
+                seg_pwm.append(self._pwm)
+            t, self._pwm = t_next, pwm_next
+        if t_end_s > t and self._pwm is not None:
+            seg_dt.append(t_end_s - t)
+            seg_pwm.append(self._pwm)
+        dt = t_end_s - self._t_s
+        self._t_s = t_end_s
+        if not seg_dt:
+            return
+        ukf = self._ukf
+        ukf.Q = np.diag(self._q_density * dt)
+        ukf.predict(dt=dt, seg_dt_s=np.array(seg_dt), seg_pwm=np.array(seg_pwm))
+        # filterpy redraws sigmas_f from the prior; they stay valid unless the clip moved x
+        self._sigmas_fresh = not self._constrain()
+
+    def _constrain(self) -> bool:
+        """Project w onto [0, 1] and re-symmetrise P; True if the projection moved the mean."""
+        ukf = self._ukf
+        loss = ukf.x[ILOSS:]
+        clipped = np.clip(loss, 0.0, 1.0)
+        moved = bool(np.any(clipped != loss))
+        ukf.x[ILOSS:] = clipped
+        ukf.P = 0.5 * (ukf.P + ukf.P.T)
+        return moved
