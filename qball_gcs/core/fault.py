@@ -1,0 +1,138 @@
+"""Rotor fault detection, isolation and identification from the UKF's loss estimates.
+
+Paper section III.C: healthy rotors have estimates w_i near 0 and a deviation from 0 indicates a
+fault. Detection is a one-sided CUSUM per rotor over vehicle time,
+
+    S_i <- max(0, S_i + (w_i - drift) * dt),   alarm when S_i > threshold_s,
+
+so an estimate must stay above `drift` long enough to gather `threshold_s` (units of w times
+seconds). `drift` sets the smallest loss worth reacting to (about half of it is the usual choice);
+`threshold_s` is the false-alarm trade-off: larger means rarer false alarms and a later detection
+(delay ~ threshold_s / (w - drift) after the estimate has risen). Isolation is the rotor whose
+statistic crossed. Identification follows detection: the loss is declared identified when, over
+the last `ident_window_s` of vehicle time, its estimate varies by at most `ident_spread` and the
+filter's standard deviation is at most `ident_sigma_max`; the reported w is the window mean.
+
+Pure: no I/O, no clocks; every event carries the vehicle time of the estimate that caused it.
+"""
+
+from __future__ import annotations
+
+from collections import deque
+from dataclasses import dataclass
+
+import numpy as np
+from pydantic import BaseModel, ConfigDict, Field, model_validator
+
+N_ROTORS = 4
+
+
+class MonitorTuning(BaseModel):
+    model_config = ConfigDict(frozen=True, extra="forbid")
+
+    drift: float = Field(0.1, gt=0, lt=1, description="w below this never accumulates")
+    threshold_s: float = Field(0.01, gt=0, description="CUSUM alarm level [w * s]")
+    max_dt_s: float = Field(0.1, gt=0, description="a longer gap between estimates counts as this")
+    ident_window_s: float = Field(0.5, gt=0, description="stability window [s]")
+    ident_spread: float = Field(0.03, gt=0, description="largest max - min of w in the window")
+    ident_sigma_max: float = Field(0.05, gt=0, description="largest filter sigma of w")
+
+    @model_validator(mode="after")
+    def _window_needs_samples(self) -> MonitorTuning:
+        if self.max_dt_s > self.ident_window_s:
+            raise ValueError("max_dt_s must not exceed ident_window_s")
+        return self
+
+
+@dataclass(frozen=True)
+class FaultDetected:
+    """A loss of effectiveness on `rotor` (1..4) was detected at vehicle time `t_vehicle_s`."""
+
+    rotor: int
+    t_vehicle_s: float
+
+
+@dataclass(frozen=True)
+class FaultIdentified:
+    """The loss on `rotor` is `w` (0..1) with standard deviation `sigma`, stable since then."""
+
+    rotor: int
+    w: float
+    sigma: float
+    t_vehicle_s: float
+
+
+FaultEvent = FaultDetected | FaultIdentified
+
+
+class FaultMonitor:
+    """Feed it the estimator's output in time order; it returns the events each step raised."""
+
+    def __init__(self, tuning: MonitorTuning | None = None):
+        self.tuning = tuning or MonitorTuning()
+        self._cusum = np.zeros(N_ROTORS)
+        self._t_s: float | None = None
+        self._detected: dict[int, FaultDetected] = {}
+        self._identified: dict[int, FaultIdentified] = {}
+        self._windows: dict[int, deque[tuple[float, float]]] = {}
+
+    @property
+    def statistic(self) -> np.ndarray:
+        """Current CUSUM statistic per rotor [w * s], shape (4,)."""
+        return self._cusum.copy()
+
+    @property
+    def detected(self) -> dict[int, FaultDetected]:
+        return dict(self._detected)
+
+    @property
+    def identified(self) -> dict[int, FaultIdentified]:
+        return dict(self._identified)
+
+    def observe(self, estimate) -> tuple[FaultEvent, ...]:
+        """Step on an `ukf.Estimate` (anything with t_s, loss, loss_sigma)."""
+        return self.step(estimate.t_s, estimate.loss, estimate.loss_sigma)
+
+    def step(self, t_s: float, loss, loss_sigma) -> tuple[FaultEvent, ...]:
+        """One estimate at vehicle time `t_s`: losses w1..w4 and their sigmas, shape (4,) each.
+
+        An estimate not later than the previous one is ignored (no events).
+        """
+        t_s = float(t_s)
+        if self._t_s is not None and t_s <= self._t_s:
+            return ()
+        dt = 0.0 if self._t_s is None else min(t_s - self._t_s, self.tuning.max_dt_s)
+        self._t_s = t_s
+        loss = np.asarray(loss, dtype=float)
+        sigma = np.asarray(loss_sigma, dtype=float)
+        events: list[FaultEvent] = []
+        self._cusum = np.maximum(0.0, self._cusum + (loss - self.tuning.drift) * dt)
+        crossed = [i for i in np.argsort(-self._cusum) if self._cusum[i] > self.tuning.threshold_s]
+        for (
+            i
+        ) in crossed:  # strongest first, so a simultaneous crossing lists the likely rotor first
+            rotor = int(i) + 1
+            if rotor not in self._detected:
+                self._detected[rotor] = FaultDetected(rotor, t_s)
+                self._windows[rotor] = deque()
+                events.append(self._detected[rotor])
+        for rotor, window in self._windows.items():
+            if rotor in self._identified:
+                continue
+            identified = self._identify(rotor, window, t_s, loss[rotor - 1], sigma[rotor - 1])
+            if identified is not None:
+                self._identified[rotor] = identified
+                events.append(identified)
+        return tuple(events)
+
+    def _identify(self, rotor, window, t_s, w, sigma) -> FaultIdentified | None:
+        window.append((t_s, float(w)))
+        while window and window[0][0] < t_s - self.tuning.ident_window_s:
+            window.popleft()
+        t_first = self._detected[rotor].t_vehicle_s
+        if t_s - t_first < self.tuning.ident_window_s:
+            return None  # the window does not yet span the required time after detection
+        values = np.array([v for _, v in window])
+        if np.ptp(values) > self.tuning.ident_spread or sigma > self.tuning.ident_sigma_max:
+            return None
+        return FaultIdentified(rotor, float(np.mean(values)), float(sigma), t_s)
