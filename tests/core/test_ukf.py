@@ -1,0 +1,266 @@
+"""The rotor-loss UKF: its fast parts against filterpy and the model, convergence and statistical
+consistency on a closed-loop simulation with known parameters, and its handling of timing."""
+
+import numpy as np
+import pytest
+from closed_loop import Scenario, feed, flyable_vehicle, simulate
+from filterpy.kalman import MerweScaledSigmaPoints, UnscentedKalmanFilter
+from scipy.stats import chi2
+
+from qball_gcs.core import model
+from qball_gcs.core import ukf as ukf_mod
+from qball_gcs.core.ukf import RotorLossEstimator, UkfTuning
+
+
+@pytest.fixture(scope="module")
+def vehicle(qball):
+    return flyable_vehicle(qball)
+
+
+@pytest.fixture(scope="module")
+def hover_run(vehicle):
+    return simulate(vehicle, Scenario(duration_s=8.0, seed=11))
+
+
+def _random_cov(rng, n):
+    a = rng.normal(size=(n, n)) * 0.1
+    return a @ a.T + np.eye(n) * 1e-3
+
+
+def run_filter(vehicle, samples, tuning=None, state0=None, loss0=None):
+    est = RotorLossEstimator(vehicle, tuning, state0=state0, loss0=loss0)
+    for s in samples:
+        feed(est, s)
+    return est
+
+
+# ---- the fast parts are the same maths as filterpy's and the model's -------------------------
+
+
+def test_vector_sigma_points_equal_filterpy():
+    rng = np.random.default_rng(0)
+    x, cov = rng.normal(size=20), _random_cov(rng, 20)
+    ours = ukf_mod._VectorSigmaPoints(20, alpha=0.5, beta=2.0, kappa=0.0)
+    theirs = MerweScaledSigmaPoints(20, alpha=0.5, beta=2.0, kappa=0.0)
+    np.testing.assert_allclose(ours.sigma_points(x, cov), theirs.sigma_points(x, cov), atol=1e-12)
+    np.testing.assert_array_equal(ours.Wm, theirs.Wm)
+
+
+def test_cross_variance_equals_filterpy():
+    rng = np.random.default_rng(1)
+    points = MerweScaledSigmaPoints(20, alpha=0.5, beta=2.0, kappa=0.0)
+    kw = dict(dim_x=20, dim_z=3, dt=0.01, hx=None, fx=None, points=points)
+    ours = ukf_mod._BatchSigmaUKF(np.zeros(10), 0.01, **kw)
+    theirs = UnscentedKalmanFilter(**kw)
+    sf, sh = rng.normal(size=(41, 20)), rng.normal(size=(41, 3))
+    x, z = rng.normal(size=20), rng.normal(size=3)
+    np.testing.assert_allclose(
+        ours.cross_variance(x, z, sf, sh), theirs.cross_variance(x, z, sf, sh), atol=1e-12
+    )
+
+
+def test_sigma_propagation_is_the_model_step_by_step(vehicle):
+    rng = np.random.default_rng(2)
+    consts = model.model_constants(vehicle)
+    sigmas = np.tile(np.concatenate([model.hover_state(vehicle, z_m=1.0), np.zeros(4)]), (5, 1))
+    sigmas += rng.normal(size=sigmas.shape) * 0.01
+    seg_dt = np.array([0.004, 0.023])  # the second segment needs 3 steps of at most 0.01 s
+    seg_pwm = np.array([[0.03, 0.028, 0.029, 0.027], [0.026, 0.031, 0.03, 0.028]])
+    out = ukf_mod.propagate_sigmas(sigmas, seg_dt, seg_pwm, consts, 0.01)
+    for row_in, row_out in zip(sigmas, out, strict=True):
+        state, loss = row_in[:16], row_in[16:]
+        state = model.rk4_step(state, seg_pwm[0], loss, consts, 0.004)
+        for _ in range(3):
+            state = model.rk4_step(state, seg_pwm[1], loss, consts, 0.023 / 3)
+        np.testing.assert_allclose(row_out[:16], state, rtol=1e-12, atol=1e-14)
+        np.testing.assert_array_equal(row_out[16:], loss)
+
+
+def test_imu_prediction_of_all_points_equals_the_per_point_formula(vehicle):
+    rng = np.random.default_rng(3)
+    sigmas = rng.uniform(0, 0.05, size=(41, 20))
+    rows = ukf_mod._imu_of_sigmas(sigmas, 85.0)
+    for s, row in zip(sigmas, rows, strict=True):
+        f_z = 85.0 * sum((1 - s[16 + i]) * s[12 + i] for i in range(4))
+        np.testing.assert_allclose(row, [s[9], s[10], s[11], 0.0, 0.0, f_z], rtol=1e-12)
+
+
+def test_prediction_follows_the_input_schedule(vehicle):
+    """With a tiny covariance the mean is the model driven by the piecewise-constant PWM."""
+    tiny = UkfTuning(
+        **{f"p0_{g}": 1e-9 for g in ("position_m", "velocity_m_s", "angle_rad", "rate_rad_s")},
+        p0_motor=1e-9,
+        p0_loss=1e-9,
+        q_position_m2_s=1e-15,
+        q_velocity_m2_s3=1e-15,
+        q_angle_rad2_s=1e-15,
+        q_rate_rad2_s3=1e-15,
+        q_motor_1_s=1e-15,
+        q_loss_1_s=1e-15,
+        r_position_m=1e3,
+    )
+    x0 = model.hover_state(vehicle, z_m=1.0)
+    est = RotorLossEstimator(vehicle, tiny, state0=x0, loss0=[0.0, 0.3, 0.0, 0.0])
+    inputs = [(0.0, [0.03, 0.03, 0.03, 0.03]), (0.003, [0.035, 0.02, 0.03, 0.03])]
+    inputs.append((0.007, [0.03, 0.04, 0.025, 0.03]))
+    for t, pwm in inputs:
+        assert est.input_pwm(t, pwm)
+    assert est.update_position(0.01, [0.0, 0.0, 1.0])
+    consts, loss = model.model_constants(vehicle), np.array([0.0, 0.3, 0.0, 0.0])
+    expected = x0
+    for (t0, pwm), t1 in zip(inputs, [0.003, 0.007, 0.01], strict=True):
+        expected = model.rk4_step(expected, np.array(pwm), loss, consts, t1 - t0)
+    np.testing.assert_allclose(est.estimate().state, expected, rtol=1e-6, atol=1e-9)
+    assert est.t_s == 0.01
+
+
+# ---- estimation on a closed-loop simulation ---------------------------------------------------
+
+
+def test_converges_to_healthy_from_a_wrong_start(vehicle, hover_run):
+    start = hover_run.truth[0].copy()
+    start[0:3] += [0.03, -0.03, 0.02]
+    est = run_filter(vehicle, hover_run.samples, state0=start, loss0=[0.1, 0.1, 0.1, 0.1])
+    e = est.estimate()
+    assert np.all(np.abs(e.loss) < 0.03)
+    np.testing.assert_allclose(e.state[0:3], hover_run.truth[-1][0:3], atol=3e-3)
+    np.testing.assert_allclose(e.state[6:9], hover_run.truth[-1][6:9], atol=5e-3)
+    assert np.all(e.loss_sigma < 0.05)
+
+
+def test_losses_stay_within_bounds(vehicle, hover_run):
+    est = RotorLossEstimator(vehicle, state0=hover_run.truth[0])
+    for s in hover_run.samples:
+        feed(est, s)
+        loss = est.estimate().loss
+        assert np.all(loss >= 0.0) and np.all(loss <= 1.0)
+
+
+def test_estimation_error_is_consistent(vehicle):
+    """NEES of the rigid-body state and NIS of every stream, Monte Carlo over seeded runs.
+
+    The filter is tuned to the simulation's own noise (a filter is consistent with a truth model,
+    not in general); for M runs the run-averaged NEES at each time is chi2(M n) / M.
+    """
+    sc = Scenario(duration_s=4.0)
+    n_runs, n_dim = 6, 12
+    tuning = UkfTuning(
+        q_velocity_m2_s3=sc.disturbance.accel_m2_s3,
+        q_rate_rad2_s3=sc.disturbance.ang_accel_rad2_s3,
+        q_position_m2_s=1e-9,
+        q_angle_rad2_s=1e-9,
+        r_position_m=sc.noise.position_m,
+        r_attitude_rad=sc.noise.attitude_rad,
+        r_gyro_rad_s=sc.noise.gyro_rad_s,
+        r_accel_m_s2=sc.noise.accel_m_s2,
+    )
+    nees, nis = [], {"position": [], "attitude": [], "imu": []}
+    for seed in range(n_runs):
+        run = simulate(vehicle, Scenario(duration_s=sc.duration_s, seed=100 + seed))
+        est = RotorLossEstimator(vehicle, tuning, state0=run.truth[0])
+        per_run = []
+        for s in run.samples:
+            feed(est, s)
+            if s.kind == "pwm":
+                i = int(round(est.t_s * sc.control_hz))
+                err = est.estimate().state[:n_dim] - run.truth[i][:n_dim]
+                cov = est.covariance[:n_dim, :n_dim]
+                per_run.append(err @ np.linalg.solve(cov, err))
+            elif s.t_s >= 0.5:
+                nis[s.kind].append(est.last_nis[s.kind])
+        nees.append(per_run[50:])  # after the first 0.5 s
+    avg = np.mean(nees, axis=0)
+    lo, hi = chi2.ppf([0.025, 0.975], n_runs * n_dim) / n_runs
+    assert lo < avg.mean() < hi
+    assert np.mean((avg > lo) & (avg < hi)) > 0.8
+    for kind, dim in (("position", 3), ("attitude", 3), ("imu", 6)):
+        values = np.array(nis[kind])
+        assert 0.6 * dim < values.mean() < 1.4 * dim, kind
+
+
+# ---- timing: duplicates, out-of-order samples, gaps, missing streams -------------------------
+
+
+def _first(run, seconds):
+    return [s for s in run.samples if s.t_s < seconds]
+
+
+def test_duplicates_are_dropped_and_change_nothing(vehicle, hover_run):
+    samples = _first(hover_run, 2.0)
+    clean = run_filter(vehicle, samples, state0=hover_run.truth[0])
+    doubled = [s for s in samples for _ in range(2)]
+    dup = run_filter(vehicle, doubled, state0=hover_run.truth[0])
+    assert dup.counts.duplicate == len(samples)
+    assert dup.counts.accepted == clean.counts.accepted == len(samples)
+    np.testing.assert_array_equal(dup.estimate().state, clean.estimate().state)
+    np.testing.assert_array_equal(dup.covariance, clean.covariance)
+
+
+def test_late_samples_are_dropped_and_counted(vehicle, hover_run):
+    samples = _first(hover_run, 2.0)
+    # every 20th attitude sample arrives after the next tick's attitude: too late, dropped
+    late = {i for i, s in enumerate(samples) if s.kind == "attitude" and i % 80 == 1}
+    reordered, held = [], []
+    for i, s in enumerate(samples):
+        if i in late:
+            held.append(s)
+            continue
+        reordered.append(s)
+        if held and s.kind == "attitude":
+            reordered.extend(held)
+            held.clear()
+    est = run_filter(vehicle, reordered, state0=hover_run.truth[0])
+    without = run_filter(
+        vehicle, [s for i, s in enumerate(samples) if i not in late], state0=hover_run.truth[0]
+    )
+    assert est.counts.out_of_order == len(late) > 0
+    np.testing.assert_array_equal(est.estimate().state, without.estimate().state)
+
+
+def test_late_input_is_dropped(vehicle):
+    est = RotorLossEstimator(vehicle)
+    assert est.input_pwm(0.0, [0.03] * 4)
+    assert est.update_attitude(0.02, [0.0, 0.0, 0.0])
+    assert not est.input_pwm(0.01, [0.04] * 4)
+    assert est.input_pwm(0.03, [0.04] * 4)
+    assert not est.input_pwm(0.025, [0.04] * 4)  # older than an input already queued
+    assert est.counts.out_of_order == 2
+
+
+def test_a_telemetry_gap_is_bridged_and_reported(vehicle, hover_run):
+    gap = (3.0, 4.2)
+    samples = [s for s in hover_run.samples if not gap[0] <= s.t_s < gap[1]]
+    est = RotorLossEstimator(vehicle, state0=hover_run.truth[0])
+    stale_in_gap = None
+    for s in samples:
+        if s.t_s >= gap[1] and stale_in_gap is None:
+            stale_in_gap = est.stream_status(gap[1] - 0.01)
+        feed(est, s)
+    assert est.counts.long_gaps >= 1
+    assert set(stale_in_gap.stale) == {"pwm", "position", "attitude", "imu"}
+    assert est.stream_status().ok
+    e = est.estimate()
+    np.testing.assert_allclose(e.state[0:3], hover_run.truth[-1][0:3], atol=3e-3)
+    assert np.all(e.loss < 0.03)
+
+
+def test_reports_a_stream_it_never_got(vehicle, hover_run):
+    no_pwm = [s for s in _first(hover_run, 1.0) if s.kind != "pwm"]
+    est = run_filter(vehicle, no_pwm, state0=hover_run.truth[0])
+    status = est.stream_status()
+    assert status.missing == ("pwm",) and not status.ok
+    assert est.t_s == pytest.approx(0.99)  # measurements still advance the filter time
+
+
+def test_pwm_goes_stale_after_its_timeout(vehicle):
+    est = RotorLossEstimator(vehicle, UkfTuning(required_streams=("pwm", "attitude")))
+    est.input_pwm(0.0, [vehicle.hover_pwm] * 4)
+    for k in range(1, 80):
+        est.update_attitude(0.01 * k, [0.0, 0.0, 0.0])
+    assert est.stream_status(0.4).ok
+    assert est.stream_status(0.79).stale == ("pwm",)
+
+
+def test_unknown_required_stream_is_rejected(vehicle):
+    with pytest.raises(ValueError, match="unknown required streams"):
+        RotorLossEstimator(vehicle, UkfTuning(required_streams=("pwm", "gps")))
