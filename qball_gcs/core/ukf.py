@@ -35,6 +35,7 @@ import numpy as np
 from filterpy.kalman import MerweScaledSigmaPoints, UnscentedKalmanFilter
 from numba import njit
 from pydantic import BaseModel, ConfigDict, Field
+from scipy.linalg.lapack import dpotrf
 
 from qball_gcs.core import model
 from qball_gcs.core.params import VehicleParams
@@ -142,21 +143,37 @@ class SampleCounts:
 def propagate_sigmas(sigmas, seg_dt_s, seg_pwm, consts, max_step_s):
     """Push every sigma point (rows of `sigmas`, shape (n, 20)) through the model.
 
-    The input is piecewise constant: `seg_pwm[k]` (4,) held for `seg_dt_s[k]` seconds, in order.
+    The input is piecewise constant: `seg_pwm[k]` (4,) held for `seg_dt_s[k]` seconds, in order,
+    integrated in steps of at most `max_step_s`. Each step is `model.rk4_step` (same stages, same
+    `model.state_derivative`) written without its temporary arrays, which halves the allocations
+    of this innermost loop; tests hold it equal to `model.rk4_step`.
     w is a random walk, so its part of each sigma point is carried unchanged.
     """
-    n_sigma = sigmas.shape[0]
+    n_sigma, n = sigmas.shape[0], ILOSS
     out = np.empty_like(sigmas)
+    stage = np.empty(n)
     for i in range(n_sigma):
-        state = sigmas[i, :ILOSS].copy()
-        loss = sigmas[i, ILOSS:].copy()
+        state = sigmas[i, :n].copy()
+        loss = sigmas[i, n:].copy()
         for k in range(seg_dt_s.shape[0]):
+            pwm = seg_pwm[k]
             n_steps = max(1, int(math.ceil(seg_dt_s[k] / max_step_s - 1e-9)))
             h = seg_dt_s[k] / n_steps
             for _ in range(n_steps):
-                state = model.rk4_step(state, seg_pwm[k], loss, consts, h)
-        out[i, :ILOSS] = state
-        out[i, ILOSS:] = loss
+                k1 = model.state_derivative(state, pwm, loss, consts)
+                for j in range(n):
+                    stage[j] = state[j] + 0.5 * h * k1[j]
+                k2 = model.state_derivative(stage, pwm, loss, consts)
+                for j in range(n):
+                    stage[j] = state[j] + 0.5 * h * k2[j]
+                k3 = model.state_derivative(stage, pwm, loss, consts)
+                for j in range(n):
+                    stage[j] = state[j] + h * k3[j]
+                k4 = model.state_derivative(stage, pwm, loss, consts)
+                for j in range(n):
+                    state[j] += h / 6.0 * (k1[j] + 2.0 * k2[j] + 2.0 * k3[j] + k4[j])
+        out[i, :n] = state
+        out[i, n:] = loss
     return out
 
 
@@ -202,8 +219,14 @@ class _VectorSigmaPoints(MerweScaledSigmaPoints):
     def sigma_points(self, x, P):
         n = self.n
         lambda_ = self.alpha**2 * (n + self.kappa) - n
-        upper = np.linalg.cholesky((lambda_ + n) * P).T
-        return np.vstack((x, x + upper, x - upper))
+        upper, info = dpotrf((lambda_ + n) * P, lower=0, clean=1)
+        if info != 0:
+            raise np.linalg.LinAlgError(f"covariance not positive definite (dpotrf info {info})")
+        sigmas = np.empty((2 * n + 1, n))
+        sigmas[0] = x
+        np.add(x, upper, out=sigmas[1 : n + 1])
+        np.subtract(x, upper, out=sigmas[n + 1 :])
+        return sigmas
 
 
 class _BatchSigmaUKF(UnscentedKalmanFilter):
@@ -287,6 +310,7 @@ class RotorLossEstimator:
         self._last_seen: dict[str, float] = {}
         self._accepted = self._out_of_order = self._duplicate = self._long_gaps = 0
         self._sigmas_fresh = False
+        self._q, self._q_dt_s = None, None
         self.last_nis: dict[str, float] = {}
 
     # ---- inputs and measurements ------------------------------------------------------------
@@ -389,6 +413,7 @@ class RotorLossEstimator:
         if hx is None:
             hx = _RowsInOrder(_imu_of_sigmas(ukf.sigmas_f, self._thrust_per_kg))
         ukf.update(z, R=self._r[r_key or stream], hx=hx)
+        ukf.P = 0.5 * (ukf.P + ukf.P.T)  # symmetric again after the K S K^T subtraction
         self._constrain()
         self._sigmas_fresh = False
         self.last_nis[stream] = float(ukf.y @ ukf.SI @ ukf.y)
@@ -424,17 +449,17 @@ class RotorLossEstimator:
         if not seg_dt:
             return
         ukf = self._ukf
-        ukf.Q = np.diag(self._q_density * dt)
+        if dt != self._q_dt_s:  # telemetry mostly comes at one rate: build Q once per dt
+            self._q, self._q_dt_s = np.diag(self._q_density * dt), dt
+        ukf.Q = self._q
         ukf.predict(dt=dt, seg_dt_s=np.array(seg_dt), seg_pwm=np.array(seg_pwm))
         # filterpy redraws sigmas_f from the prior; they stay valid unless the clip moved x
         self._sigmas_fresh = not self._constrain()
 
     def _constrain(self) -> bool:
-        """Project w onto [0, 1] and re-symmetrise P; True if the projection moved the mean."""
-        ukf = self._ukf
-        loss = ukf.x[ILOSS:]
-        clipped = np.clip(loss, 0.0, 1.0)
-        moved = bool(np.any(clipped != loss))
-        ukf.x[ILOSS:] = clipped
-        ukf.P = 0.5 * (ukf.P + ukf.P.T)
-        return moved
+        """Project the mean of w onto [0, 1]; True if that moved it."""
+        loss = self._ukf.x[ILOSS:]
+        if loss.min() >= 0.0 and loss.max() <= 1.0:
+            return False
+        np.clip(loss, 0.0, 1.0, out=loss)
+        return True
