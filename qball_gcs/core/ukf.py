@@ -137,6 +137,8 @@ class SampleCounts:
     out_of_order: int
     duplicate: int
     long_gaps: int
+    invalid: int = 0  # non-finite values, dropped
+    resets: int = 0  # covariance re-initialised after a numerical failure
 
 
 @njit(cache=True)
@@ -309,6 +311,8 @@ class RotorLossEstimator:
         self._pending: list[tuple[float, np.ndarray]] = []  # later inputs, by time
         self._last_seen: dict[str, float] = {}
         self._accepted = self._out_of_order = self._duplicate = self._long_gaps = 0
+        self._resets = self._invalid = 0
+        self._p0 = np.diag(self.tuning.initial_std() ** 2)
         self._sigmas_fresh = False
         self._q, self._q_dt_s = None, None
         self.last_nis: dict[str, float] = {}
@@ -318,10 +322,10 @@ class RotorLossEstimator:
     def input_pwm(self, t_s: float, pwm) -> bool:
         """Commanded rotor PWM (4,), dimensionless, applied from `t_s` until the next sample."""
         t_s = float(t_s)
-        latest = self._pending[-1][0] if self._pending else self._t_s
-        if not self._admit("pwm", t_s, latest):
-            return False
         pwm = np.array(pwm, dtype=np.float64).reshape(4)
+        latest = self._pending[-1][0] if self._pending else self._t_s
+        if not (self._finite(pwm, t_s) and self._admit("pwm", t_s, latest)):
+            return False
         if t_s == self._t_s:
             self._pwm = pwm
         else:
@@ -370,7 +374,14 @@ class RotorLossEstimator:
 
     @property
     def counts(self) -> SampleCounts:
-        return SampleCounts(self._accepted, self._out_of_order, self._duplicate, self._long_gaps)
+        return SampleCounts(
+            self._accepted,
+            self._out_of_order,
+            self._duplicate,
+            self._long_gaps,
+            self._invalid,
+            self._resets,
+        )
 
     def stream_status(self, t_s: float | None = None) -> StreamStatus:
         """Required streams never seen, or not seen within their timeout before `t_s`."""
@@ -390,6 +401,12 @@ class RotorLossEstimator:
 
     # ---- internals ----------------------------------------------------------------------------
 
+    def _finite(self, values: np.ndarray, t_s: float) -> bool:
+        if math.isfinite(t_s) and np.all(np.isfinite(values)):
+            return True
+        self._invalid += 1
+        return False
+
     def _admit(self, stream: str, t_s: float, not_before_s: float) -> bool:
         if self._last_seen.get(stream) == t_s:
             self._duplicate += 1
@@ -404,20 +421,40 @@ class RotorLossEstimator:
     def _measure(self, stream, t_s, z, hx, r_key=None) -> bool:
         """Predict to `t_s` and update with `z`; hx None means the IMU with specific force."""
         t_s = float(t_s)
-        if not self._admit(stream, t_s, self._t_s):
+        if not (self._finite(z, t_s) and self._admit(stream, t_s, self._t_s)):
             return False
-        self._predict_to(t_s)
         ukf = self._ukf
-        if not self._sigmas_fresh:  # a second update at the same time, or x was clipped
-            ukf.sigmas_f = ukf.points_fn.sigma_points(ukf.x, ukf.P)
-        if hx is None:
-            hx = _RowsInOrder(_imu_of_sigmas(ukf.sigmas_f, self._thrust_per_kg))
-        ukf.update(z, R=self._r[r_key or stream], hx=hx)
+        x_before = ukf.x.copy()
+        try:
+            self._predict_to(t_s)
+            if not self._sigmas_fresh:  # a second update at the same time, or x was clipped
+                ukf.sigmas_f = ukf.points_fn.sigma_points(ukf.x, ukf.P)
+            if hx is None:
+                hx = _RowsInOrder(_imu_of_sigmas(ukf.sigmas_f, self._thrust_per_kg))
+            ukf.update(z, R=self._r[r_key or stream], hx=hx)
+            if not np.all(np.isfinite(ukf.x)):
+                raise np.linalg.LinAlgError("non-finite state after update")
+        except np.linalg.LinAlgError:
+            self._reset(x_before, t_s)
+            return True
         ukf.P = 0.5 * (ukf.P + ukf.P.T)  # symmetric again after the K S K^T subtraction
         self._constrain()
         self._sigmas_fresh = False
         self.last_nis[stream] = float(ukf.y @ ukf.SI @ ukf.y)
         return True
+
+    def _reset(self, x_good: np.ndarray, t_s: float) -> None:
+        """Numerical failure (covariance lost definiteness): keep the last good mean, restart P.
+
+        Counted in `counts.resets`; rare in practice, but a live service must not die of it.
+        """
+        self._resets += 1
+        ukf = self._ukf
+        ukf.x = x_good
+        ukf.P = self._p0.copy()
+        self._constrain()
+        self._t_s = max(self._t_s, t_s)
+        self._sigmas_fresh = False
 
     def _predict_to(self, t_s: float) -> None:
         """Predict from the filter time to `t_s` with the input schedule; no-op if equal."""

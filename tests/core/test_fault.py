@@ -111,9 +111,10 @@ def vehicle(qball):
     return flyable_vehicle(qball)
 
 
-def diagnose(vehicle, scenario):
-    """Fly the scenario, run the UKF and the monitor; return the monitor's events."""
-    run = simulate(vehicle, scenario)
+def diagnose(vehicle, scenario, plant=None):
+    """Fly the scenario (on `plant`, default the filter's own vehicle), run the UKF and the
+    monitor; return the monitor's events."""
+    run = simulate(plant or vehicle, scenario)
     estimator, monitor = RotorLossEstimator(vehicle, state0=run.truth[0]), FaultMonitor()
     events = []
     for sample in run.samples:
@@ -137,6 +138,17 @@ def test_rotor_fault_is_detected_isolated_and_identified(vehicle, rotor, w):
     assert identified[0].t_vehicle_s <= t_fault + 5.0
     assert identified[0].w == pytest.approx(w, abs=0.05)
     assert identified[0].sigma < 0.05
+
+
+def test_thrust_gain_error_reads_as_a_common_loss_without_alarm(vehicle):
+    """The plant's K is 5 % below the filter's: healthy rotors look 5 % lost (below the drift, no
+    alarm), and a 40 % loss is identified as the effective 1 - 0.95 * 0.6 = 0.43 it causes."""
+    plant = vehicle.model_copy(update={"thrust_gain_n": 0.95 * vehicle.thrust_gain_n})
+    sc = Scenario(duration_s=10.0, fault_rotor=2, fault_w=0.4, waypoints=((1.0, 1.0, 0.0, 1.0),))
+    events = diagnose(vehicle, sc, plant=plant)
+    assert [(type(e), e.rotor) for e in events] == [(FaultDetected, 2), (FaultIdentified, 2)]
+    assert events[0].t_vehicle_s <= 5.5
+    assert events[1].w == pytest.approx(1 - 0.95 * 0.6, abs=0.05)
 
 
 def test_no_false_alarm_over_ten_minutes_of_noisy_flight(vehicle):

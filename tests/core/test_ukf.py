@@ -264,3 +264,28 @@ def test_pwm_goes_stale_after_its_timeout(vehicle):
 def test_unknown_required_stream_is_rejected(vehicle):
     with pytest.raises(ValueError, match="unknown required streams"):
         RotorLossEstimator(vehicle, UkfTuning(required_streams=("pwm", "gps")))
+
+
+def test_non_finite_samples_are_dropped(vehicle):
+    est = RotorLossEstimator(vehicle)
+    assert est.input_pwm(0.0, [vehicle.hover_pwm] * 4)
+    assert not est.update_attitude(0.01, [np.nan, 0.0, 0.0])
+    assert not est.input_pwm(0.01, [np.inf, 0.0, 0.0, 0.0])
+    assert not est.update_position(float("nan"), [0.0, 0.0, 0.0])
+    assert est.counts.invalid == 3 and est.counts.accepted == 1
+    assert est.update_attitude(0.01, [0.0, 0.0, 0.0])
+    assert np.all(np.isfinite(est.estimate().state))
+
+
+def test_a_broken_covariance_is_reset_not_fatal(vehicle, hover_run):
+    samples = _first(hover_run, 2.0)
+    est = RotorLossEstimator(vehicle, state0=hover_run.truth[0])
+    for s in samples[:200]:
+        feed(est, s)
+    est._ukf.P = -np.eye(20)  # what a numerical failure would leave behind
+    for s in samples[200:]:
+        feed(est, s)
+    assert est.counts.resets == 1
+    e = est.estimate()
+    np.testing.assert_allclose(e.state[0:3], hover_run.truth[199][0:3], atol=5e-3)
+    assert np.all(np.isfinite(est.covariance))
