@@ -7,12 +7,14 @@ by w1..w4. Everything is in the paper's frame (world x fwd / y left / z up, body
 z up); callers convert MAVLink NED/FRD values with `qball_gcs.core.frames` first.
 
 The input is the commanded rotor PWM (dimensionless, zero-order hold between samples); the motor
-lag and the PWM saturation are inside the model, so the filter predicts with exactly the
-code the SITL plant integrates (`model.rk4_step`).
+lag and the PWM saturation are inside the model, so the filter predicts with the code the SITL
+plant integrates (`model.state_derivative`, stepped exactly as `model.rk4_step` does).
 
-filterpy does the filtering: its Merwe scaled sigma points, weights, unscented transform and
-update. Only the sigma-point propagation is ours: `propagate_sigmas` pushes all 41 sigma points
-through the model in one compiled call (filterpy would call a Python f(x) 41 times).
+filterpy does the filtering: its Merwe scaled sigma points and weights, unscented transform and
+update. What is ours is how fast the same numbers are computed: `propagate_sigmas` pushes all 41
+sigma points through the model in one compiled call (filterpy would call a Python f(x) 41 times),
+the sigma points are built with one LAPACK call, the cross-covariance is one matrix product, and
+the IMU's h(x) is evaluated for all points at once. Tests hold each equal to filterpy's own.
 
 Bounds on w: the mean of w is projected onto [0, 1] after every predict and update (state
 clipping). Sigma points are left as drawn: the model is linear in w, so a sigma point slightly
@@ -29,116 +31,37 @@ from __future__ import annotations
 
 import math
 import operator
-from dataclasses import dataclass
 
 import numpy as np
 from filterpy.kalman import MerweScaledSigmaPoints, UnscentedKalmanFilter
 from numba import njit
-from pydantic import BaseModel, ConfigDict, Field
 from scipy.linalg.lapack import dpotrf
 
 from qball_gcs.core import model
 from qball_gcs.core.params import VehicleParams
+from qball_gcs.core.ukf_values import (
+    ILOSS,
+    N_FILTER,
+    N_LOSS,
+    STREAMS,
+    Estimate,
+    SampleCounts,
+    StreamStatus,
+    UkfTuning,
+)
 
-N_LOSS = 4
-N_FILTER = model.N_STATE + N_LOSS
-ILOSS = model.N_STATE  # index of w1 in the filter state
-STREAMS = ("pwm", "position", "attitude", "imu")
-
-
-class UkfTuning(BaseModel):
-    """Filter tuning. Process noise is a continuous-time density: Q = q * dt per state.
-
-    Measurement noise is given as a standard deviation per axis.
-    """
-
-    model_config = ConfigDict(frozen=True, extra="forbid")
-
-    alpha: float = Field(0.5, gt=0, le=1, description="Merwe sigma-point spread")
-    beta: float = Field(2.0, ge=0, description="Merwe prior-distribution term (2: Gaussian)")
-    kappa: float = Field(0.0, description="Merwe secondary scaling")
-    q_position_m2_s: float = Field(1e-6, gt=0)
-    q_velocity_m2_s3: float = Field(1e-3, gt=0)
-    q_angle_rad2_s: float = Field(1e-6, gt=0)
-    q_rate_rad2_s3: float = Field(1e-2, gt=0)
-    q_motor_1_s: float = Field(1e-8, gt=0, description="motor PWM state [PWM^2 / s]")
-    q_loss_1_s: float = Field(2e-2, gt=0, description="random-walk rate of w [1 / s]")
-    r_position_m: float = Field(2e-3, gt=0, description="motion capture / LOCAL_POSITION_NED")
-    r_attitude_rad: float = Field(5e-3, gt=0, description="ATTITUDE roll, pitch, yaw")
-    r_gyro_rad_s: float = Field(1e-2, gt=0, description="IMU body rates")
-    r_accel_m_s2: float = Field(5e-2, gt=0, description="IMU specific force")
-    p0_position_m: float = Field(0.05, gt=0, description="initial standard deviations")
-    p0_velocity_m_s: float = Field(0.05, gt=0)
-    p0_angle_rad: float = Field(0.02, gt=0)
-    p0_rate_rad_s: float = Field(0.02, gt=0)
-    p0_motor: float = Field(1e-3, gt=0)
-    p0_loss: float = Field(0.05, gt=0)
-    max_rk4_step_s: float = Field(0.01, gt=0, description="integration step inside f(x)")
-    max_predict_step_s: float = Field(0.05, gt=0, description="longer gaps: several predicts")
-    pwm_timeout_s: float = Field(0.5, gt=0, description="older input means stream is stale")
-    position_timeout_s: float = Field(0.5, gt=0)
-    attitude_timeout_s: float = Field(0.5, gt=0)
-    imu_timeout_s: float = Field(0.5, gt=0)
-    required_streams: tuple[str, ...] = Field(STREAMS, description=f"subset of {STREAMS}")
-
-    def process_density(self) -> np.ndarray:
-        """Diagonal of the process-noise density, shape (20,)."""
-        groups = (
-            (self.q_position_m2_s, 3),
-            (self.q_velocity_m2_s3, 3),
-            (self.q_angle_rad2_s, 3),
-            (self.q_rate_rad2_s3, 3),
-            (self.q_motor_1_s, 4),
-            (self.q_loss_1_s, 4),
-        )
-        return np.concatenate([np.full(n, q) for q, n in groups])
-
-    def initial_std(self) -> np.ndarray:
-        """Diagonal of the initial standard deviation, shape (20,)."""
-        groups = (
-            (self.p0_position_m, 3),
-            (self.p0_velocity_m_s, 3),
-            (self.p0_angle_rad, 3),
-            (self.p0_rate_rad_s, 3),
-            (self.p0_motor, 4),
-            (self.p0_loss, 4),
-        )
-        return np.concatenate([np.full(n, s) for s, n in groups])
-
-
-@dataclass(frozen=True)
-class Estimate:
-    """Filter output at vehicle time `t_s`: model state (16,), losses w1..w4 and their sigmas."""
-
-    t_s: float
-    state: np.ndarray
-    loss: np.ndarray
-    loss_sigma: np.ndarray
-
-
-@dataclass(frozen=True)
-class StreamStatus:
-    """Which required streams are missing (never seen) or stale (older than their timeout)."""
-
-    t_s: float
-    missing: tuple[str, ...]
-    stale: tuple[str, ...]
-
-    @property
-    def ok(self) -> bool:
-        return not self.missing and not self.stale
-
-
-@dataclass(frozen=True)
-class SampleCounts:
-    """What happened to the samples fed in, per outcome."""
-
-    accepted: int
-    out_of_order: int
-    duplicate: int
-    long_gaps: int
-    invalid: int = 0  # non-finite values, dropped
-    resets: int = 0  # covariance re-initialised after a numerical failure
+__all__ = [
+    "ILOSS",
+    "N_FILTER",
+    "N_LOSS",
+    "STREAMS",
+    "Estimate",
+    "RotorLossEstimator",
+    "SampleCounts",
+    "StreamStatus",
+    "UkfTuning",
+    "propagate_sigmas",
+]
 
 
 @njit(cache=True)
@@ -234,9 +157,9 @@ class _VectorSigmaPoints(MerweScaledSigmaPoints):
 class _BatchSigmaUKF(UnscentedKalmanFilter):
     """filterpy's UKF with the sigma points propagated in one compiled call.
 
-    `predict(dt, segments=...)` passes the piecewise-constant input to `compute_process_sigmas`
-    through filterpy's own **fx_args channel. The cross-covariance is the same sum as filterpy's,
-    as one matrix product instead of a Python loop over the sigma points.
+    `predict(dt, seg_dt_s=..., seg_pwm=...)` hands the piecewise-constant input to
+    `compute_process_sigmas` through filterpy's own **fx_args channel. The cross-covariance is
+    the same sum as filterpy's, as one matrix product instead of a Python loop over the points.
     """
 
     def __init__(self, consts, max_step_s, **kwargs):
@@ -262,7 +185,8 @@ class RotorLossEstimator:
     """UKF over the model state and w1..w4, fed by PWM, position, attitude and IMU samples.
 
     Every `update_*` / `input_pwm` call returns True if the sample was used and False if it was
-    dropped (out of order or duplicate; see `counts`).
+    dropped (out of order, duplicate or non-finite; see `counts`). Until the first PWM sample the
+    filter has no input to predict with: measurements then update it and advance its time only.
     """
 
     def __init__(
