@@ -11,7 +11,9 @@ seconds). `drift` sets the smallest loss worth reacting to (about half of it is 
 (delay ~ threshold_s / (w - drift) after the estimate has risen). Isolation is the rotor whose
 statistic crossed. Identification follows detection: the loss is declared identified when, over
 the last `ident_window_s` of vehicle time, its estimate varies by at most `ident_spread` and the
-filter's standard deviation is at most `ident_sigma_max`; the reported w is the window mean.
+filter's standard deviation is at most `ident_sigma_max`; the reported w is the window mean. An
+alarm whose estimate settles back below `drift` is never identified (a transient, e.g. a model
+mismatch while taking off: start feeding the monitor once the vehicle is airborne).
 
 Pure: no I/O, no clocks; every event carries the vehicle time of the estimate that caused it.
 """
@@ -135,4 +137,6 @@ class FaultMonitor:
         values = np.array([v for _, v in window])
         if np.ptp(values) > self.tuning.ident_spread or sigma > self.tuning.ident_sigma_max:
             return None
+        if np.mean(values) < self.tuning.drift:
+            return None  # settled back to healthy: a transient, not a loss to plan around
         return FaultIdentified(rotor, float(np.mean(values)), float(sigma), t_s)

@@ -80,6 +80,17 @@ def test_identification_waits_for_a_stable_estimate():
     assert identified[0].sigma == pytest.approx(0.02)
 
 
+def test_a_transient_that_settles_back_to_healthy_is_not_identified():
+    def transient(t):
+        out = np.zeros(4)
+        if 1.0 <= t < 1.3:
+            out[0] = 0.5
+        return out
+
+    events = _feed_constant(FaultMonitor(), transient)
+    assert [type(e) for e in events] == [FaultDetected]
+
+
 def test_an_uncertain_estimate_is_not_identified():
     monitor = FaultMonitor(MonitorTuning(ident_sigma_max=0.05))
     events = _feed_constant(monitor, _step_on_rotor(4, 0.4, 1.0), sigma=0.08)
