@@ -20,8 +20,10 @@ from qball_gcs.core.params import VehicleParams
 def flyable_vehicle(params: VehicleParams) -> VehicleParams:
     """The preset with a thrust-to-yaw ratio of a real rotor and head-room to hover with w = 0.6.
 
-    The preset's yaw_gain_m = 4 m makes a 40 % loss on one rotor a yaw torque no controller
-    behind a 15 rad/s motor lag can hold (4 N m per unit PWM reads as K * Kpsi with Kpsi = 4/K m).
+    The preset's yaw_gain_m = 4 m turns a 40 % loss on one rotor into a yaw torque of 5.5 N m
+    (137 rad/s^2); the SITL's LQR rides that out, this small test PID would not. 4 / K m is the
+    reading of Quanser's "Kpsi = 4 N m" as torque per unit PWM. pwm_saturation 0.1 leaves room
+    for the healthy-hover PWM / 0.4 that a 60 % loss needs.
     """
     return params.model_copy(
         update={"yaw_gain_m": 4.0 / params.thrust_gain_n, "pwm_saturation": 0.1}
