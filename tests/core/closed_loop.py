@@ -53,6 +53,7 @@ class Scenario:
     duration_s: float = 10.0
     control_hz: float = 100.0
     position_every: int = 1  # position sample every n control periods
+    pwm_every: int = 1  # PWM (SERVO_OUTPUT_RAW) sample every n control periods
     fault_rotor: int | None = None  # 1..4
     fault_w: float = 0.0
     fault_t_s: float = 5.0
@@ -154,7 +155,8 @@ def simulate(params: VehicleParams, sc: Scenario) -> Run:
         samples.append(Sample("imu", t, gyro, accel if sc.with_accel else None))
         vel = state[3:6] + rng.normal(0, 0.01, 3)
         pwm = controller(np.concatenate([pos, vel, att, gyro]), target)
-        samples.append(Sample("pwm", t, pwm))
+        if k % sc.pwm_every == 0:
+            samples.append(Sample("pwm", t, pwm))
         # plant: one control period, finer integration, then the disturbance impulses
         state = model.integrate(state, pwm, loss, consts, dt / 4, 4)
         state[3:6] += rng.normal(0, np.sqrt(dist.accel_m2_s3 * dt), 3)

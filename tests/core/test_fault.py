@@ -130,7 +130,7 @@ def diagnose(vehicle, scenario, plant=None):
     events = []
     for sample in run.samples:
         feed(estimator, sample)
-        if sample.kind == "pwm":  # one estimate per control tick, as a service would poll it
+        if sample.kind == "attitude":  # one estimate per control tick, as a service would poll it
             events += monitor.observe(estimator.estimate())
     return events
 
@@ -149,6 +149,20 @@ def test_rotor_fault_is_detected_isolated_and_identified(vehicle, rotor, w):
     assert identified[0].t_vehicle_s <= t_fault + 5.0
     assert identified[0].w == pytest.approx(w, abs=0.05)
     assert identified[0].sigma < 0.05
+
+
+def test_pwm_telemetry_at_20_hz_is_enough(vehicle):
+    """The controller runs at 100 Hz but reports its commands at 20 Hz (a SERVO_OUTPUT_RAW rate):
+    the held input is wrong between samples, yet a 1 m move raises no alarm and the loss is
+    still found. (At 10 Hz healthy estimates reach 0.14 during the move: too close to the drift.)
+    """
+    sc = Scenario(
+        duration_s=10.5, fault_rotor=2, fault_w=0.4, pwm_every=5, waypoints=((1.0, 1.0, 0, 1.0),)
+    )
+    events = diagnose(vehicle, sc)
+    assert [(type(e), e.rotor) for e in events] == [(FaultDetected, 2), (FaultIdentified, 2)]
+    assert events[0].t_vehicle_s <= 5.5 and events[1].t_vehicle_s <= 10.0
+    assert events[1].w == pytest.approx(0.4, abs=0.05)
 
 
 def test_thrust_gain_error_reads_as_a_common_loss_without_alarm(vehicle):
