@@ -151,6 +151,16 @@ def test_rotor_fault_is_detected_isolated_and_identified(vehicle, rotor, w):
     assert identified[0].sigma < 0.05
 
 
+def test_complete_loss_is_identified_before_the_vehicle_tumbles(vehicle):
+    """w = 1 cannot be flown: the vehicle spins up and tumbles within a second or two (and then
+    the estimates of the other rotors mean nothing). What must hold is what comes first."""
+    sc = Scenario(duration_s=7.0, fault_rotor=3, fault_w=1.0, hover_z_m=30.0)
+    events = diagnose(vehicle, sc)
+    assert [(type(e), e.rotor) for e in events[:2]] == [(FaultDetected, 3), (FaultIdentified, 3)]
+    assert events[0].t_vehicle_s <= 5.5 and events[1].t_vehicle_s <= 6.0
+    assert events[1].w == pytest.approx(1.0, abs=0.05)
+
+
 def test_pwm_telemetry_at_20_hz_is_enough(vehicle):
     """The controller runs at 100 Hz but reports its commands at 20 Hz (a SERVO_OUTPUT_RAW rate):
     the held input is wrong between samples, yet a 1 m move raises no alarm and the loss is
