@@ -199,9 +199,6 @@ class RotorLossEstimator:
         loss0: np.ndarray | None = None,
     ):
         self.tuning = tuning or UkfTuning()
-        unknown = set(self.tuning.required_streams) - set(STREAMS)
-        if unknown:
-            raise ValueError(f"unknown required streams {sorted(unknown)}; known: {STREAMS}")
         self._params = params
         self._consts = model.model_constants(params)
         self._thrust_per_kg = params.thrust_gain_n / params.mass_kg

@@ -8,7 +8,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from pydantic import BaseModel, ConfigDict, Field
+from pydantic import BaseModel, ConfigDict, Field, field_validator
 
 from qball_gcs.core import model
 
@@ -52,6 +52,14 @@ class UkfTuning(BaseModel):
     attitude_timeout_s: float = Field(0.5, gt=0)
     imu_timeout_s: float = Field(0.5, gt=0)
     required_streams: tuple[str, ...] = Field(STREAMS, description=f"subset of {STREAMS}")
+
+    @field_validator("required_streams")
+    @classmethod
+    def _known_streams(cls, value: tuple[str, ...]) -> tuple[str, ...]:
+        unknown = sorted(set(value) - set(STREAMS))
+        if unknown:
+            raise ValueError(f"unknown required streams {unknown}; known: {list(STREAMS)}")
+        return value
 
     def process_density(self) -> np.ndarray:
         """Diagonal of the process-noise density, shape (20,)."""

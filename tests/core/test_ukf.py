@@ -4,6 +4,7 @@ consistency on a closed-loop simulation with known parameters, and its handling 
 import numpy as np
 import pytest
 from filterpy.kalman import MerweScaledSigmaPoints, UnscentedKalmanFilter
+from pydantic import ValidationError
 from scipy.stats import chi2
 
 from qball_gcs.core import model
@@ -261,9 +262,9 @@ def test_pwm_goes_stale_after_its_timeout(vehicle):
     assert est.stream_status(0.79).stale == ("pwm",)
 
 
-def test_unknown_required_stream_is_rejected(vehicle):
-    with pytest.raises(ValueError, match="unknown required streams"):
-        RotorLossEstimator(vehicle, UkfTuning(required_streams=("pwm", "gps")))
+def test_unknown_required_stream_is_rejected():
+    with pytest.raises(ValidationError, match="unknown required streams"):
+        UkfTuning(required_streams=("pwm", "gps"))
 
 
 def test_non_finite_samples_are_dropped(vehicle):
