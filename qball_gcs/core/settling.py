@@ -33,6 +33,7 @@ from qball_gcs.core.flatness import HEALTHY
 from qball_gcs.core.params import PlanningLimits, VehicleParams
 from qball_gcs.core.reference import C_EXACT, C_PAPER
 
+_NO_TIME = "no settling time can meet the limits"
 LONGEST_PLAN_S = 1.0e5  # beyond a day of hovering a plan is no longer a plan
 _SHORTEST_PLAN_S = 1.0e-6
 
@@ -80,18 +81,18 @@ def hover_check(
     if limits.u_max is None:
         if any(w >= 1.0 for w in loss):
             lost = next(i for i, w in enumerate(loss, 1) if w >= 1.0)
-            return infeasible(f"rotor {lost} has lost all thrust (w = 1)", c)
+            return infeasible(f"rotor {lost} has lost all thrust (w = 1): {_NO_TIME}", c)
         return None
     u_limit = limits.rho_u * limits.u_max
     for rotor, w in enumerate(loss, 1):
         if w >= 1.0:
-            return infeasible(f"rotor {rotor} has lost all thrust (w = 1)", c)
+            return infeasible(f"rotor {rotor} has lost all thrust (w = 1): {_NO_TIME}", c)
         needed = vehicle.hover_pwm / (1.0 - w)
         if needed >= u_limit:
             fault = f" (hover {vehicle.hover_pwm:.4f} / (1 - {w:g}))" if w > 0 else ""
             return infeasible(
                 f"hover PWM of rotor {rotor} is {needed:.4f}{fault}, at or above the limit "
-                f"rho_u * u_max = {u_limit:.4f}: no settling time can meet it",
+                f"rho_u * u_max = {u_limit:.4f}: {_NO_TIME}",
                 c,
             )
     return None
