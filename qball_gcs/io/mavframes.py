@@ -9,6 +9,8 @@ Speed: the MAVLink checksum is CRC-16/MCRF4XX (reflected CCITT, init 0xFFFF). Th
 `binascii.crc_hqx` computes the non-reflected CCITT CRC, and the reflected CRC of some bytes equals
 the bit-reversed non-reflected CRC of the bit-reversed bytes. So the whole file is bit-reversed
 once (`bytes.translate`, C speed) and each frame costs one `crc_hqx` call on a memoryview.
+That pure-Python scanner is the readable reference; `scan_frames` runs the same algorithm
+compiled with numba (`mavframes_jit`), which is about 20 times faster again.
 """
 
 from __future__ import annotations
@@ -28,7 +30,8 @@ _V2_HEADER = 10
 _CRC_LEN = 2
 _SIGNATURE_LEN = 13
 _MIN_FRAME = _V1_HEADER + _CRC_LEN  # a v1 frame with an empty payload
-_PROGRESS_STEP = 1 << 18  # bytes between progress callbacks
+_PROGRESS_STEP = 1 << 18  # bytes between progress callbacks (reference scanner)
+_CHUNK = 1 << 20  # bytes per compiled scan call, between progress callbacks
 
 # Bit-reversal of every byte value.
 _REV8 = bytes(int(f"{value:08b}"[::-1], 2) for value in range(256))
@@ -47,6 +50,16 @@ def dialect_module(dialect: str = "ardupilotmega"):
     import importlib
 
     return importlib.import_module(f"pymavlink.dialects.v20.{dialect}")
+
+
+@cache
+def crc_extra_array(dialect: str = "ardupilotmega") -> np.ndarray:
+    """CRC_EXTRA by message id as an int16 array (-1: unknown id), for the compiled scan."""
+    module = dialect_module(dialect)
+    table = np.full(max(module.mavlink_map) + 1, -1, dtype=np.int16)
+    for msg_id, cls in module.mavlink_map.items():
+        table[msg_id] = cls.crc_extra
+    return table
 
 
 @dataclass(frozen=True)
@@ -89,13 +102,61 @@ class FrameIndex:
 
 def scan_frames(
     data: bytes,
+    dialect: str = "ardupilotmega",
+    progress: Callable[[int], None] | None = None,
+) -> FrameIndex:
+    """Scan a whole tlog held in memory. Never raises on content; everything odd is counted.
+
+    progress(done_bytes) is called between chunks of about a megabyte.
+    """
+    from qball_gcs.io import mavframes_jit as jit
+
+    buf = np.frombuffer(data, dtype=np.uint8)
+    capacity = len(data) // (TIMESTAMP_LEN + _MIN_FRAME) + 1
+    starts = np.empty(capacity, dtype=np.int64)
+    ends = np.empty(capacity, dtype=np.int64)
+    counters = np.zeros(5, dtype=np.int64)
+    extras = crc_extra_array(dialect)
+    pos = count = 0
+    while pos < len(data):
+        stop = pos + _CHUNK
+        pos, count = jit.scan_chunk(buf, extras, pos, stop, starts, ends, count, counters)
+        if progress is not None:
+            progress(min(pos, len(data)))
+    names = ("bad_crc", "unknown_id", "truncated", "garbage_runs", "garbage_bytes")
+    counts = ScanCounts(**{name: int(v) for name, v in zip(names, counters, strict=True)})
+    return _index(data, starts[:count].copy(), ends[:count].copy(), counts)
+
+
+def scan_frames_reference(
+    data: bytes,
     crc_extra: dict[int, bytes],
     progress: Callable[[int], None] | None = None,
 ) -> FrameIndex:
-    """Scan a whole tlog held in memory. Never raises on content; everything odd is counted."""
+    """The same scan in pure Python (crc_extra from crc_extra_table): the readable reference."""
     scanner = _Scanner(data, crc_extra, progress)
     scanner.run()
     return scanner.result()
+
+
+def _index(data: bytes, start: np.ndarray, end: np.ndarray, counts: ScanCounts) -> FrameIndex:
+    """Gather ids, senders and timestamps of the frames, vectorised."""
+    raw = np.frombuffer(data, dtype=np.uint8)
+    last = len(data) - 1
+    v2 = raw[start] == MAGIC_V2
+    low = raw[start + np.where(v2, 7, 5)].astype(np.int64)
+    high = np.where(v2, raw[np.minimum(start + 8, last)], 0).astype(np.int64)
+    top = np.where(v2, raw[np.minimum(start + 9, last)], 0).astype(np.int64)
+    stamp_bytes = raw[(start - TIMESTAMP_LEN)[:, None] + np.arange(TIMESTAMP_LEN)]
+    return FrameIndex(
+        start=start,
+        length=end - start,
+        msg_id=low | high << 8 | top << 16,
+        sysid=raw[start + np.where(v2, 5, 3)].astype(np.int64),
+        compid=raw[start + np.where(v2, 6, 4)].astype(np.int64),
+        t_us=np.ascontiguousarray(stamp_bytes).view(">i8").reshape(-1).astype(np.int64),
+        counts=counts,
+    )
 
 
 class _Scanner:
@@ -232,20 +293,9 @@ class _Scanner:
         self.counts["garbage_bytes"] += size
 
     def result(self) -> FrameIndex:
-        start = np.array(self.starts, dtype=np.int64)
-        end = np.array(self.ends, dtype=np.int64)
-        raw = np.frombuffer(self.buf, dtype=np.uint8)
-        v2 = raw[start] == MAGIC_V2
-        low = raw[start + np.where(v2, 7, 5)].astype(np.int64)
-        high = np.where(v2, raw[np.minimum(start + 8, self.n - 1)], 0).astype(np.int64)
-        top = np.where(v2, raw[np.minimum(start + 9, self.n - 1)], 0).astype(np.int64)
-        stamp_bytes = raw[(start - TIMESTAMP_LEN)[:, None] + np.arange(TIMESTAMP_LEN)]
-        return FrameIndex(
-            start=start,
-            length=end - start,
-            msg_id=low | high << 8 | top << 16,
-            sysid=raw[start + np.where(v2, 5, 3)].astype(np.int64),
-            compid=raw[start + np.where(v2, 6, 4)].astype(np.int64),
-            t_us=np.ascontiguousarray(stamp_bytes).view(">i8").reshape(-1).astype(np.int64),
-            counts=ScanCounts(**self.counts),
+        return _index(
+            self.buf,
+            np.array(self.starts, dtype=np.int64),
+            np.array(self.ends, dtype=np.int64),
+            ScanCounts(**self.counts),
         )

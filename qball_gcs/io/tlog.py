@@ -29,7 +29,6 @@ from qball_gcs.io.mavframes import (
     TIMESTAMP_LEN,
     FrameIndex,
     ScanCounts,
-    crc_extra_table,
     scan_frames,
 )
 
@@ -136,7 +135,7 @@ def read_tlog(
     data = read_log_bytes(path)
     total = len(data)
     report = None if progress is None else (lambda done: progress(done, total))
-    frames = scan_frames(data, crc_extra_table(dialect), report)
+    frames = scan_frames(data, dialect, report)
     found = len(frames.msg_id)
     if found == 0 or (
         found < _MIN_FRAMES_FOR_SPARSE_FILE and frames.valid_bytes < 0.01 * len(data)

@@ -11,6 +11,7 @@ import pytest
 from conftest import SHARED_LOGS
 
 from qball_gcs.io.mavdecode import FrameDecoder
+from qball_gcs.io.mavframes import crc_extra_table, scan_frames_reference
 from qball_gcs.io.tlog import read_tlog
 
 TLOGS = sorted(SHARED_LOGS.glob("*.tlog")) if SHARED_LOGS.is_dir() else []
@@ -112,3 +113,11 @@ def test_decoder_equals_pymavlink_decode_on_every_type():
             assert repr(mine.to_dict()) == repr(ref.to_dict())
             assert mine._header.__dict__ == ref._header.__dict__
             assert mine._payload == ref._payload and mine._crc == ref._crc
+
+
+def test_compiled_scan_equals_the_pure_python_reference(both):
+    ours, _ = both
+    reference = scan_frames_reference(ours.data, crc_extra_table())
+    for field in ("start", "length", "msg_id", "sysid", "compid", "t_us"):
+        assert (getattr(reference, field) == getattr(ours.frames, field)).all(), field
+    assert reference.counts == ours.counts

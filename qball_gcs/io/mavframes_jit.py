@@ -1,0 +1,119 @@
+"""The tlog frame scan compiled with numba: the same algorithm as `mavframes._Scanner`, line for
+line, so that a summary scan is bound by memory speed rather than by the Python interpreter
+(about 20 times faster here, and steady on a loaded machine). Tests hold it to the Python one.
+
+Status codes of a record: OK (valid), CRC (complete, known id, checksum wrong), UNKNOWN (id not
+in the dialect), BAD (no magic or undefined header flags), SHORT (runs past the end of the file).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+OK, CRC, UNKNOWN, BAD, SHORT = 0, 1, 2, 3, 4
+BAD_CRC, UNKNOWN_ID, TRUNCATED, GARBAGE_RUNS, GARBAGE_BYTES = range(5)  # counters indices
+
+
+@njit(cache=True)
+def _crc_accumulate(buf, start, stop, crc):
+    """MAVLink's X.25 (CRC-16/MCRF4XX) over buf[start:stop], continuing from crc."""
+    for i in range(start, stop):
+        tmp = (np.int64(buf[i]) ^ (crc & 0xFF)) & 0xFF
+        tmp = (tmp ^ (tmp << 4)) & 0xFF
+        crc = ((crc >> 8) ^ (tmp << 8) ^ (tmp << 3) ^ (tmp >> 4)) & 0xFFFF
+    return crc
+
+
+@njit(cache=True)
+def _crc_byte(value, crc):
+    tmp = (np.int64(value) ^ (crc & 0xFF)) & 0xFF
+    tmp = (tmp ^ (tmp << 4)) & 0xFF
+    return ((crc >> 8) ^ (tmp << 8) ^ (tmp << 3) ^ (tmp >> 4)) & 0xFFFF
+
+
+@njit(cache=True)
+def _frame_at(buf, n, pos, extras):
+    """(end, status) of a record starting at pos (8-byte timestamp, then the frame)."""
+    m = pos + 8
+    if m + 8 > n:
+        return 0, SHORT
+    magic = buf[m]
+    plen = np.int64(buf[m + 1])
+    if magic == 0xFE:
+        msg_id = np.int64(buf[m + 5])
+        crc_at = m + 6 + plen
+        end = crc_at + 2
+    elif magic == 0xFD:
+        if m + 10 > n:
+            return 0, SHORT
+        incompat = buf[m + 2]
+        if incompat & 0xFE:
+            return 0, BAD
+        msg_id = np.int64(buf[m + 7]) | (np.int64(buf[m + 8]) << 8) | (np.int64(buf[m + 9]) << 16)
+        crc_at = m + 10 + plen
+        end = crc_at + 2 + (13 if incompat else 0)
+    else:
+        return 0, BAD
+    if end > n:
+        return end, SHORT
+    if msg_id >= extras.size or extras[msg_id] < 0:
+        return end, UNKNOWN
+    crc = _crc_byte(extras[msg_id], _crc_accumulate(buf, m + 1, crc_at, 0xFFFF))
+    if crc != (np.int64(buf[crc_at]) | (np.int64(buf[crc_at + 1]) << 8)):
+        return end, CRC
+    return end, OK
+
+
+@njit(cache=True)
+def _aligned(buf, n, end, extras):
+    """A record starts at end: valid, or damaged-but-aligned up to 3 times in a row."""
+    for _ in range(4):
+        if end == n:
+            return True
+        following, status = _frame_at(buf, n, end, extras)
+        if status == OK:
+            return True
+        if status != CRC and status != UNKNOWN:
+            return False
+        end = following
+    return False
+
+
+@njit(cache=True)
+def _resync(buf, n, pos, looked_like_record, extras, counters):
+    search = pos + 9
+    while search < n:
+        byte = buf[search]
+        if byte == 0xFE or byte == 0xFD:
+            _, status = _frame_at(buf, n, search - 8, extras)
+            if status == OK:
+                counters[GARBAGE_RUNS] += 1
+                counters[GARBAGE_BYTES] += search - 8 - pos
+                return search - 8
+        search += 1
+    if looked_like_record:
+        counters[TRUNCATED] += 1
+    else:
+        counters[GARBAGE_RUNS] += 1
+        counters[GARBAGE_BYTES] += n - pos
+    return n
+
+
+@njit(cache=True)
+def scan_chunk(buf, extras, pos, stop, starts, ends, count, counters):
+    """Scan records beginning before `stop`; returns (next position, frames found so far)."""
+    n = buf.size
+    while pos < n and pos < stop:
+        end, status = _frame_at(buf, n, pos, extras)
+        if status == OK:
+            starts[count] = pos + 8
+            ends[count] = end
+            count += 1
+            pos = end
+        elif (status == CRC or status == UNKNOWN) and _aligned(buf, n, end, extras):  # noqa: SIM109
+            counters[BAD_CRC if status == CRC else UNKNOWN_ID] += 1
+            pos = end
+        else:
+            pos = _resync(buf, n, pos, status != BAD, extras, counters)
+    return pos, count
