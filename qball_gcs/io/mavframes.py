@@ -32,6 +32,7 @@ _SIGNATURE_LEN = 13
 _MIN_FRAME = _V1_HEADER + _CRC_LEN  # a v1 frame with an empty payload
 _PROGRESS_STEP = 1 << 18  # bytes between progress callbacks (reference scanner)
 _CHUNK = 1 << 20  # bytes per compiled scan call, between progress callbacks
+_MAX_RECORD = TIMESTAMP_LEN + _V2_HEADER + 255 + _CRC_LEN + _SIGNATURE_LEN
 
 # Bit-reversal of every byte value.
 _REV8 = bytes(int(f"{value:08b}"[::-1], 2) for value in range(256))
@@ -112,20 +113,23 @@ def scan_frames(
     from qball_gcs.io import mavframes_jit as jit
 
     buf = np.frombuffer(data, dtype=np.uint8)
-    capacity = len(data) // (TIMESTAMP_LEN + _MIN_FRAME) + 1
-    starts = np.empty(capacity, dtype=np.int64)
-    ends = np.empty(capacity, dtype=np.int64)
+    out = np.empty((6, len(data) // 32 + 1024), dtype=np.int64)  # grown as needed
     counters = np.zeros(5, dtype=np.int64)
     extras = crc_extra_array(dialect)
     pos = count = 0
     while pos < len(data):
+        # A chunk holds at most this many records (16 bytes each at least, one may overhang).
+        needed = count + (_CHUNK + _MAX_RECORD) // (TIMESTAMP_LEN + _MIN_FRAME) + 1
+        if needed > out.shape[1]:
+            out = np.concatenate((out, np.empty((6, needed * 2 - out.shape[1]), np.int64)), 1)
         stop = pos + _CHUNK
-        pos, count = jit.scan_chunk(buf, extras, pos, stop, starts, ends, count, counters)
+        pos, count = jit.scan_chunk(buf, extras, pos, stop, out, count, counters)
         if progress is not None:
             progress(min(pos, len(data)))
     names = ("bad_crc", "unknown_id", "truncated", "garbage_runs", "garbage_bytes")
     counts = ScanCounts(**{name: int(v) for name, v in zip(names, counters, strict=True)})
-    return _index(data, starts[:count].copy(), ends[:count].copy(), counts)
+    start, end, msg_id, sysid, compid, t_us = out[:, :count].copy()
+    return FrameIndex(start, end - start, msg_id, sysid, compid, t_us, counts)
 
 
 def scan_frames_reference(

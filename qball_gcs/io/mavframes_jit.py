@@ -101,14 +101,35 @@ def _resync(buf, n, pos, looked_like_record, extras, counters):
 
 
 @njit(cache=True)
-def scan_chunk(buf, extras, pos, stop, starts, ends, count, counters):
-    """Scan records beginning before `stop`; returns (next position, frames found so far)."""
+def scan_chunk(buf, extras, pos, stop, out, count, counters):
+    """Scan records beginning before `stop`; returns (next position, frames found so far).
+
+    out: int64 array (6, capacity), one column per valid frame: start, end, msg_id, sysid,
+    compid, raw timestamp [us].
+    """
     n = buf.size
     while pos < n and pos < stop:
         end, status = _frame_at(buf, n, pos, extras)
         if status == OK:
-            starts[count] = pos + 8
-            ends[count] = end
+            m = pos + 8
+            out[0, count] = m
+            out[1, count] = end
+            if buf[m] == 0xFE:
+                out[2, count] = buf[m + 5]
+                out[3, count] = buf[m + 3]
+                out[4, count] = buf[m + 4]
+            else:
+                out[2, count] = (
+                    np.int64(buf[m + 7])
+                    | (np.int64(buf[m + 8]) << 8)
+                    | (np.int64(buf[m + 9]) << 16)
+                )
+                out[3, count] = buf[m + 5]
+                out[4, count] = buf[m + 6]
+            stamp = np.int64(0)
+            for i in range(8):
+                stamp = (stamp << 8) | np.int64(buf[pos + i])
+            out[5, count] = stamp
             count += 1
             pos = end
         elif (status == CRC or status == UNKNOWN) and _aligned(buf, n, end, extras):  # noqa: SIM109
