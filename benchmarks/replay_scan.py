@@ -7,6 +7,8 @@ For each log: messages per second of `qball_gcs.replay.summarise` (scan, CRC che
 frame, heartbeat decode, stream counts) and of the loop a pymavlink user writes,
 `mavutil.mavlink_connection(file)` + `recv_match(blocking=False)` until None, and their ratio.
 Best of --repeat runs each, to damp the noise of a shared machine. Target: 200,000 msg/s.
+A second table times the telemetry path (decode the FDD input messages into samples), as
+samples per second and as a multiple of the log's real duration.
 """
 
 from __future__ import annotations
@@ -78,7 +80,20 @@ def main() -> int:
         f" {total_messages / total_theirs:>16,.0f} {total_theirs / total_ours:>6.1f}"
     )
     print(f"target {TARGET_MSG_S:,} msg/s: {'met' if rate >= TARGET_MSG_S else 'NOT met'}")
+    print()
+    print(f"{'telemetry path':32} {'samples':>9} {'samples/s':>11} {'x real time':>16}")
+    for path in logs:
+        elapsed, (samples, duration_s) = best_time(telemetry_count, path, args.repeat)
+        rate, speed_up = samples / elapsed, duration_s / elapsed
+        print(f"{path.name:32} {samples:>9} {rate:>11,.0f} {speed_up:>16,.0f}")
     return 0
+
+
+def telemetry_count(path: Path) -> tuple[int, float]:
+    from qball_gcs.replay import iter_telemetry, open_log
+
+    log = open_log(path)
+    return sum(1 for _ in iter_telemetry(log)), log.clock.duration_s
 
 
 def ours_summary(path: Path) -> None:

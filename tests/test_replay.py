@@ -213,3 +213,48 @@ def test_bad_options_are_one_line_and_exit_2(tmp_path, synthetic_flight, capsys)
     with pytest.raises(SystemExit) as exit_info:
         main(["replay", log, "--from", "soon"])
     assert exit_info.value.code == 2
+
+
+def test_pipeline_seam_receives_the_telemetry_and_its_events_are_reported(synthetic_flight):
+    """The fault pipeline plugs in as a callable over (t_log_s, sample) pairs."""
+    from qball_gcs.core.telemetry import MotorOutputSample
+
+    seen = []
+
+    def pipeline(samples):
+        events = []
+        for t_log_s, sample in samples:
+            seen.append(sample)
+            if isinstance(sample, MotorOutputSample) and not events:
+                events.append({"event": "first_motor_output", "t_s": t_log_s})
+        return events
+
+    summary = summarise(synthetic_flight.path, pipeline=pipeline, from_s=1.0)
+    assert len([s for s in seen if isinstance(s, MotorOutputSample)]) == sum(
+        1 for boot_s, _ in synthetic_flight.servo if boot_s - 4290.0 >= 1.0 - 1e-6
+    )
+    (event,) = summary["events"]
+    assert event["event"] == "first_motor_output"
+    assert event["t_s"] - synthetic_flight.records[0][0] >= 1.0
+
+
+def test_cli_pipeline_factory_gets_the_config(synthetic_flight, capsys):
+    import argparse
+
+    from qball_gcs.replay_cli import add_replay_command
+
+    given = []
+
+    def factory(config):
+        given.append(config)
+        return lambda samples: [{"event": "ran", "samples": sum(1 for _ in samples)}]
+
+    parser = argparse.ArgumentParser()
+    add_replay_command(parser.add_subparsers(), pipeline_factory=factory)
+    args = parser.parse_args(
+        ["replay", str(synthetic_flight.path), "--json", "--config", "qball_x4"]
+    )
+    assert args.run(args) == 0
+    summary = json.loads(capsys.readouterr().out)
+    assert given[0].vehicle.mass_kg > 0
+    assert summary["events"][0]["samples"] > 1000

@@ -11,6 +11,7 @@ SYSTEM_TIME (HIGHRES_IMU may be stamped in Unix time).
 from __future__ import annotations
 
 from functools import cache
+from operator import attrgetter
 
 from qball_gcs.core.telemetry import (
     AttitudeSample,
@@ -27,6 +28,7 @@ _MAV_AUTOPILOT_INVALID = 8
 _MAV_MODE_FLAG_SAFETY_ARMED = 128
 _WRAP_US = 1 << 32
 _UNIX_US = 10**15  # time_usec values above this are Unix time (after 2001), not time since boot
+_SERVOS = attrgetter(*(f"servo{i}_raw" for i in range(1, 17)))
 _SCALED_IMU_INDEX = {"SCALED_IMU": 0, "SCALED_IMU2": 1, "SCALED_IMU3": 2}
 
 # Messages each sample kind comes from, in order of preference; what a reader must decode.
@@ -103,10 +105,10 @@ class TelemetryCodec:
             self._servo_wraps += 1
         self._servo_last_us = raw
         t = (raw + self._servo_wraps * _WRAP_US) * 1e-6
-        outputs = [getattr(m, f"servo{i}_raw") for i in range(1, 17) if hasattr(m, f"servo{i}_raw")]
+        outputs = _SERVOS(m)
         if not any(outputs[8:]):  # outputs 9..16 are a MAVLink 2 extension, zero when unused
             outputs = outputs[:8]
-        return MotorOutputSample(t, tuple(float(v) for v in outputs), int(m.port))
+        return MotorOutputSample(t, tuple(map(float, outputs)), int(m.port))
 
     def _boot_us(self, time_usec: int) -> float | None:
         if time_usec < _UNIX_US:

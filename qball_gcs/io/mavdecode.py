@@ -72,10 +72,12 @@ def _payload_decoder(module, msg_id: int) -> Callable:
     offsets = [sum(lengths[:order]) for order in orders]
     field_lengths = [lengths[order] for order in orders]
 
+    has_text = any(t == "char" for t in cls.fieldtypes)
+
     def build(payload: bytes):
-        if len(payload) < size:  # MAVLink 2 drops trailing zero bytes
-            payload = payload + bytes(size - len(payload))
-        flat = unpacker.unpack(payload[:size])
+        if len(payload) != size:  # MAVLink 2 drops trailing zero bytes; extra bytes are ignored
+            payload = payload[:size] + bytes(max(0, size - len(payload)))
+        flat = unpacker.unpack(payload)
         if has_arrays:
             fields = []
             for start, length in zip(offsets, field_lengths, strict=True):
@@ -86,9 +88,10 @@ def _payload_decoder(module, msg_id: int) -> Callable:
                     fields.append(list(flat[start : start + length]))
         else:
             fields = [flat[order] for order in orders]
-        for i, value in enumerate(fields):
-            if isinstance(value, bytes):
-                fields[i] = value.rstrip(b"\x00")
+        if has_text:
+            for i, value in enumerate(fields):
+                if isinstance(value, bytes):
+                    fields[i] = value.rstrip(b"\x00")
         return cls(*fields)
 
     return build
