@@ -3,11 +3,11 @@ the whole chain (closed-loop flight, injected rotor loss, UKF, monitor) against 
 
 import numpy as np
 import pytest
+from closed_loop import Scenario, feed, flyable_vehicle, simulate
 from pydantic import ValidationError
 
 from qball_gcs.core.fault import FaultDetected, FaultIdentified, FaultMonitor, MonitorTuning
 from qball_gcs.core.ukf import RotorLossEstimator
-from tests.core.closed_loop import Scenario, feed, flyable_vehicle, simulate
 
 # ---- the monitor on synthetic estimates -------------------------------------------------------
 

@@ -3,6 +3,7 @@ consistency on a closed-loop simulation with known parameters, and its handling 
 
 import numpy as np
 import pytest
+from closed_loop import Scenario, feed, flyable_vehicle, simulate
 from filterpy.kalman import MerweScaledSigmaPoints, UnscentedKalmanFilter
 from pydantic import ValidationError
 from scipy.stats import chi2
@@ -10,7 +11,6 @@ from scipy.stats import chi2
 from qball_gcs.core import model
 from qball_gcs.core import ukf as ukf_mod
 from qball_gcs.core.ukf import RotorLossEstimator, UkfTuning
-from tests.core.closed_loop import Scenario, feed, flyable_vehicle, simulate
 
 
 @pytest.fixture(scope="module")
