@@ -1,0 +1,144 @@
+"""The compiled inner loop: controller (zero-order hold) + RK4 plant + ground contact, in lockstep.
+
+Everything here runs inside one numba function so that a simulated second at 1 kHz costs no
+Python call per step. State lives in small float arrays the caller owns (see the layouts below);
+the function mutates them in place.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import inspect
+import sys
+from functools import lru_cache
+
+import numpy as np
+from numba import njit
+
+from qball_gcs.core import model as qmodel
+from qball_gcs.core.model import IMOTOR, IPSI, IR, IVX, IZ, rk4_step
+from sitl import controller
+from sitl.controller import MODE_OFF, control_step
+
+# Status vector layout, shape (N_STATUS,).
+(
+    ST_MODE,  # controller mode (sitl.controller.MODE_*)
+    ST_STEP,  # physics steps taken since start
+    ST_NOISE,  # next unused row of the noise buffer
+    ST_ON_GROUND,  # 1.0 while resting on the ground
+    ST_GROUND_S,  # how long it has rested on the ground [s]
+    ST_DISARM_ON_TOUCHDOWN,  # 1.0 in land mode
+    ST_TOUCHDOWN_S,  # rest time on the ground after which land mode disarms [s]
+) = range(7)
+N_STATUS = 7
+
+
+@njit(cache=True)
+def _ground_contact(state):
+    """Project the state onto the ground if it went below it; True when it rests there.
+
+    The ground is rigid, level and sticky: a vehicle that reaches z = 0 stops there, level and
+    still (yaw kept), until the thrust lifts it again.
+    """
+    if state[IZ] > 0.0:
+        return False
+    state[IZ] = 0.0
+    for i in range(IVX, IR + 1):
+        if i != IPSI:
+            state[i] = 0.0
+    return True
+
+
+def _source_fingerprint() -> int:
+    """Hash of the sources the compiled loop is built from (this module, controller, model)."""
+    digest = hashlib.sha256()
+    for module in (qmodel, controller, sys.modules[__name__]):
+        digest.update(inspect.getsource(module).encode())
+    return int(digest.hexdigest()[:15], 16)
+
+
+@lru_cache(maxsize=1)
+def kernel():
+    """The compiled loop `run_steps`, built on first use.
+
+    numba's on-disk cache only notices edits to the file of the cached function itself, not to
+    the functions it calls from other modules (numba issue #1833). The loop therefore closes over
+    a fingerprint of all the sources it calls: numba hashes closure variables into its cache key,
+    so an edit anywhere recompiles instead of silently running stale code.
+    """
+    fingerprint = _source_fingerprint()
+
+    @njit(cache=True)
+    def run_steps_cached(*args):
+        if fingerprint < 0:  # never true; only ties the cache entry to the sources
+            return -1
+        return run_steps(*args)
+
+    return run_steps_cached
+
+
+@njit
+def run_steps(
+    state,
+    sp,
+    mem,
+    status,
+    pwm_cmd,
+    loss,
+    consts,
+    k_pos,
+    k_att,
+    cc,
+    noise_buf,
+    noise_std,
+    dt_s,
+    decimation,
+    n_steps,
+):
+    """Advance up to `n_steps` physics steps of `dt_s`; the controller runs every `decimation`.
+
+    state (16,) paper frame; sp, mem: controller setpoint and memory; status (N_STATUS,);
+    pwm_cmd (4,) the held command; loss (4,) rotor losses w_i; consts: model_constants;
+    k_pos, k_att, cc: sitl.controller gains and constants; noise_buf (n, 12) standard normals,
+    one row per control update, scaled by noise_std (12,). Returns the steps taken: fewer than
+    n_steps only when the noise buffer ran out (refill it and call again).
+    """
+    meas = np.empty(12)
+    weight = consts[0] * consts[1]  # m g (model_constants layout)
+    for done in range(n_steps):
+        step = int(status[ST_STEP])
+        if step % decimation == 0:
+            row = int(status[ST_NOISE])
+            if row >= noise_buf.shape[0]:
+                return done
+            for j in range(12):
+                meas[j] = state[j] + noise_std[j] * noise_buf[row, j]
+            status[ST_NOISE] = row + 1
+            control_step(
+                meas,
+                sp,
+                mem,
+                int(status[ST_MODE]),
+                status[ST_ON_GROUND] != 0.0,
+                k_pos,
+                k_att,
+                cc,
+                dt_s * decimation,
+                pwm_cmd,
+            )
+        new = rk4_step(state, pwm_cmd, loss, consts, dt_s)
+        state[:] = new
+        on_ground = _ground_contact(state)
+        if on_ground:
+            # Resting needs the thrust below the weight; otherwise it is lifting off.
+            thrust = 0.0
+            for i in range(4):
+                thrust += consts[3] * (1.0 - loss[i]) * state[IMOTOR + i]
+            on_ground = thrust <= weight
+        status[ST_ON_GROUND] = 1.0 if on_ground else 0.0
+        status[ST_GROUND_S] = status[ST_GROUND_S] + dt_s if on_ground else 0.0
+        if status[ST_DISARM_ON_TOUCHDOWN] != 0.0 and status[ST_GROUND_S] >= status[ST_TOUCHDOWN_S]:
+            status[ST_MODE] = MODE_OFF
+            status[ST_DISARM_ON_TOUCHDOWN] = 0.0
+        status[ST_STEP] = step + 1
+    return n_steps
