@@ -18,7 +18,15 @@ from numba import njit
 from qball_gcs.core import model as qmodel
 from qball_gcs.core.model import IMOTOR, IPSI, IR, IVX, IZ, rk4_step
 from sitl import controller
-from sitl.controller import MODE_OFF, control_step
+from sitl.controller import (
+    MODE_OFF,
+    N_ATT,
+    N_CTRL_CONSTS,
+    N_MEMORY,
+    N_POS,
+    N_SETPOINT,
+    control_step,
+)
 
 # Status vector layout, shape (N_STATUS,).
 (
@@ -31,6 +39,32 @@ from sitl.controller import MODE_OFF, control_step
     ST_TOUCHDOWN_S,  # rest time on the ground after which land mode disarms [s]
 ) = range(7)
 N_STATUS = 7
+
+# The mutable arrays live in one work vector and the fixed ones in another, so that a call from
+# Python passes six arguments (numba's dispatch costs per argument). Offsets:
+W_STATE = 0
+W_SP = W_STATE + qmodel.N_STATE
+W_MEM = W_SP + N_SETPOINT
+W_STATUS = W_MEM + N_MEMORY
+W_PWM = W_STATUS + N_STATUS  # the held motor command (4,)
+W_LOSS = W_PWM + 4  # rotor losses w_i (4,)
+N_WORK = W_LOSS + 4
+N_MODEL_CONSTS = 10
+F_CONSTS = 0
+F_CC = F_CONSTS + N_MODEL_CONSTS
+F_KPOS = F_CC + N_CTRL_CONSTS
+F_KATT = F_KPOS + 4 * N_POS
+F_NOISE_STD = F_KATT + 3 * N_ATT
+N_FIXED = F_NOISE_STD + 12
+
+
+def pack_fixed(model_consts, gains, noise_std) -> np.ndarray:
+    """The fixed vector: model constants, controller constants, both gains, noise stds."""
+    if model_consts.shape != (N_MODEL_CONSTS,):
+        raise ValueError("model_constants layout changed; update sitl.lockstep")
+    return np.concatenate(
+        [model_consts, gains.consts, gains.position.ravel(), gains.attitude.ravel(), noise_std]
+    ).astype(np.float64)
 
 
 @njit(cache=True)
@@ -69,12 +103,29 @@ def kernel():
     fingerprint = _source_fingerprint()
 
     @njit(cache=True)
-    def run_steps_cached(*args):
+    def step_loop(work, fixed, noise_buf, dt_s, decimation, n_steps):
+        """run_steps on the packed vectors (see the W_* and F_* offsets)."""
         if fingerprint < 0:  # never true; only ties the cache entry to the sources
             return -1
-        return run_steps(*args)
+        return run_steps(
+            work[W_STATE:W_SP],
+            work[W_SP:W_MEM],
+            work[W_MEM:W_STATUS],
+            work[W_STATUS:W_PWM],
+            work[W_PWM:W_LOSS],
+            work[W_LOSS:N_WORK],
+            fixed[F_CONSTS:F_CC],
+            fixed[F_KPOS:F_KATT].reshape((4, N_POS)),
+            fixed[F_KATT:F_NOISE_STD].reshape((3, N_ATT)),
+            fixed[F_CC:F_KPOS],
+            noise_buf,
+            fixed[F_NOISE_STD:N_FIXED],
+            dt_s,
+            decimation,
+            n_steps,
+        )
 
-    return run_steps_cached
+    return step_loop
 
 
 @njit
@@ -126,8 +177,7 @@ def run_steps(
                 dt_s * decimation,
                 pwm_cmd,
             )
-        new = rk4_step(state, pwm_cmd, loss, consts, dt_s)
-        state[:] = new
+        state[:] = rk4_step(state, pwm_cmd, loss, consts, dt_s)
         on_ground = _ground_contact(state)
         if on_ground:
             # Resting needs the thrust below the weight; otherwise it is lifting off.

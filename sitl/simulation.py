@@ -75,24 +75,28 @@ class Simulation:
         self._gains = ctl.design_gains(
             params, weights or ctl.LqrWeights(), limits or ctl.ControllerLimits()
         )
-        self._consts = qmodel.model_constants(params)
-        self._state = np.zeros(qmodel.N_STATE)
-        self._sp = np.zeros(ctl.N_SETPOINT)
-        self._mem = np.zeros(ctl.N_MEMORY)
-        self._status = np.zeros(ls.N_STATUS)
+        self._fixed = ls.pack_fixed(
+            qmodel.model_constants(params), self._gains, self.noise.state_std()
+        )
+        # Named views into the one work vector the compiled loop mutates.
+        self._work = np.zeros(ls.N_WORK)
+        self._state = self._work[ls.W_STATE : ls.W_SP]
+        self._sp = self._work[ls.W_SP : ls.W_MEM]
+        self._mem = self._work[ls.W_MEM : ls.W_STATUS]
+        self._status = self._work[ls.W_STATUS : ls.W_PWM]
+        self._pwm_cmd = self._work[ls.W_PWM : ls.W_LOSS]
+        self._loss = self._work[ls.W_LOSS : ls.N_WORK]
         self._status[ls.ST_ON_GROUND] = 1.0
         self._status[ls.ST_TOUCHDOWN_S] = touchdown_s
-        self._pwm_cmd = np.zeros(4)
-        self._loss = np.zeros(4)
         control_seed, sensor_seed = np.random.SeedSequence(seed).spawn(2)
         self._control_rng = np.random.default_rng(control_seed)
         self._sensor_rng = np.random.default_rng(sensor_seed)
-        self._noise_std = self.noise.state_std()
         self._noise_buf = np.empty((0, 12))
         self._time_target_s = 0.0
         self._armed = False
         self._request = "idle"  # what the vehicle does once armed
         self._schedule = FaultSchedule()
+        self._fault_step = math.inf  # physics step of the next scheduled fault
         self._applied: list[AppliedFault] = []
 
     # --- time -----------------------------------------------------------------------------
@@ -108,31 +112,19 @@ class Simulation:
         self._time_target_s += dt_s
         target_step = math.floor(self._time_target_s * self.physics_hz + 1e-6)
         while (step := int(self._status[ls.ST_STEP])) < target_step:
-            fault_step = self._next_fault_step(step)
-            stop = target_step if fault_step is None else min(target_step, fault_step)
+            stop = min(target_step, self._fault_step)
             self._run(stop - step)
-            self._apply_due_faults()
-        self._sync_disarm()
+            if stop == self._fault_step:
+                self._apply_due_faults()
+        if self._armed and self._status[ls.ST_MODE] == ctl.MODE_OFF:
+            # Land mode disarmed itself on touchdown inside the compiled loop.
+            self._armed = False
+            self._request = "idle"
 
     def _run(self, n_steps: int) -> None:
-        gains = self._gains
         while n_steps > 0:
             done = self._kernel(
-                self._state,
-                self._sp,
-                self._mem,
-                self._status,
-                self._pwm_cmd,
-                self._loss,
-                self._consts,
-                gains.position,
-                gains.attitude,
-                gains.consts,
-                self._noise_buf,
-                self._noise_std,
-                self._dt_s,
-                self._decimation,
-                n_steps,
+                self._work, self._fixed, self._noise_buf, self._dt_s, self._decimation, n_steps
             )
             n_steps -= done
             if n_steps > 0:
@@ -160,19 +152,21 @@ class Simulation:
         applied, self._applied = self._applied, []
         return applied
 
-    def _next_fault_step(self, step: int) -> int | None:
-        t_next = self._schedule.next_after(step * self._dt_s)
-        return None if t_next is None else math.ceil(t_next * self.physics_hz - 1e-6)
+    def _step_of(self, t_s: float) -> int:
+        """The first physics step at or after t_s."""
+        return math.ceil(t_s * self.physics_hz - 1e-6)
 
     def _apply_due_faults(self) -> None:
-        now = self.t_s + 0.5 * self._dt_s  # a fault is due at the step its time falls in
-        due = [f for f in self._schedule.faults if f.t_s <= now]
-        if not due:
-            return
-        self._schedule = FaultSchedule(tuple(f for f in self._schedule.faults if f.t_s > now))
-        for fault in due:
-            self._loss[fault.rotor - 1] = fault.w
-            self._applied.append(AppliedFault(fault.rotor, fault.w, self.t_s))
+        step = int(self._status[ls.ST_STEP])
+        due = [f for f in self._schedule.faults if self._step_of(f.t_s) <= step]
+        if due:
+            rest = tuple(f for f in self._schedule.faults if self._step_of(f.t_s) > step)
+            self._schedule = FaultSchedule(rest)
+            for fault in due:
+                self._loss[fault.rotor - 1] = fault.w
+                self._applied.append(AppliedFault(fault.rotor, fault.w, self.t_s))
+        upcoming = self._schedule.faults
+        self._fault_step = self._step_of(upcoming[0].t_s) if upcoming else math.inf
 
     # --- arming and modes -----------------------------------------------------------------
     @property
@@ -200,12 +194,6 @@ class Simulation:
         self._status[ls.ST_MODE] = ctl.MODE_OFF
         self._status[ls.ST_DISARM_ON_TOUCHDOWN] = 0.0
         if self._request == "land":
-            self._request = "idle"
-
-    def _sync_disarm(self) -> None:
-        """Land mode disarms itself on touchdown inside the compiled loop."""
-        if self._armed and self._status[ls.ST_MODE] == ctl.MODE_OFF:
-            self._armed = False
             self._request = "idle"
 
     def _enter(self, request: str) -> None:
