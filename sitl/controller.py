@@ -107,15 +107,15 @@ class LqrWeights:
     position_z_m: float = 0.04
     velocity_xy_m_s: float = 0.25
     velocity_z_m_s: float = 0.15
-    tilt_rad: float = 0.12
+    tilt_rad: float = 0.04
     yaw_rad: float = 0.02
-    rate_rad_s: float = 1.0
+    rate_rad_s: float = 0.5
     lag_n: float = 20.0
     integral_xy_m_s: float = 0.12
     integral_z_m_s: float = 0.04
-    integral_yaw_rad_s: float = 0.1
+    integral_yaw_rad_s: float = 0.02
     thrust_n: float = 3.0
-    torque_n_m: float = 0.15
+    torque_n_m: float = 0.3
     yaw_torque_n_m: float = 3.0
     # attitude mode
     att_tilt_rad: float = 0.03

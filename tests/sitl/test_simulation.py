@@ -97,6 +97,9 @@ def test_fig2_partial_rotor_loss_dips_then_recovers_the_position(qball):
     assert z.min() > 0.0  # ... without touching the ground
     late = trace[:, 0] > t_fault + 10.0
     assert error[late].max() < 0.03  # and holds its position again
+    yaw = trace[:, 1 + model.IPSI]
+    assert np.degrees(np.abs(yaw).max()) > 2.0  # the lost yaw torque turns it ...
+    assert np.degrees(np.abs(yaw[late]).max()) < 1.0  # ... and the yaw integrator turns it back
     # The faulty rotor now works harder: (1 - w2) m2 = hover, so m2 = hover / 0.6.
     motors = sim.true_state[model.IMOTOR :]
     assert motors[1] == pytest.approx(qball.hover_pwm / 0.6, rel=0.03)
