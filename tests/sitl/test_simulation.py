@@ -177,10 +177,12 @@ def test_velocity_command_moves_at_that_velocity(qball):
     sim.command_velocity((0.5, 0.0, 0.0))
     sim.advance(4.0)
     assert sim.sensors().velocity_ned_m_s[0] == pytest.approx(0.5, abs=0.03)
+    hold_at = sim.true_state[:3]
     sim.command_hold()
-    sim.advance(3.0)
-    held = sim.sensors()
-    assert np.linalg.norm(held.velocity_ned_m_s) < 0.02
+    sim.advance(5.0)
+    state = sim.true_state
+    assert np.linalg.norm(state[model.IVX : model.IVZ + 1]) < 0.02
+    assert np.linalg.norm(state[:3] - hold_at) < 0.25  # braked, then came back to the hold point
 
 
 def test_deterministic_for_a_seed_whatever_the_advance_sizes(qball):
