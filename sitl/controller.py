@@ -31,7 +31,7 @@ from qball_gcs.core.params import VehicleParams
 N_POS = 20  # states of the position-mode design
 N_ATT = 12  # states of the attitude-mode design
 
-MODE_OFF, MODE_IDLE, MODE_POSITION, MODE_ATTITUDE = 0, 1, 2, 3
+MODE_OFF, MODE_IDLE, MODE_POSITION, MODE_ATTITUDE, MODE_DIRECT = 0, 1, 2, 3, 4
 
 # Setpoint vector layout (paper frame), shape (N_SETPOINT,).
 (
@@ -52,7 +52,8 @@ MODE_OFF, MODE_IDLE, MODE_POSITION, MODE_ATTITUDE = 0, 1, 2, 3
     SP_Z_FLOOR,  # lowest z the moving setpoint may reach [m]
     SP_SMOOTH,  # 1.0: a position-only setpoint, approached through the reference model
 ) = range(16)
-N_SETPOINT = 16
+SP_MOTOR = 16  # direct mode: the four motor PWM commands, passed through (clipped)
+N_SETPOINT = 20
 
 # Controller memory layout, shape (N_MEMORY,).
 (
@@ -504,10 +505,12 @@ def control_step(meas, sp, mem, mode, on_ground, k_pos, k_att, cc, dt_s, pwm_out
     on_ground: integrators are frozen while the vehicle rests on the ground.
     Writes the four PWM commands into pwm_out (4,), held for dt_s seconds.
     """
-    if mode <= MODE_IDLE:  # off or idle: no feedback
-        level = 0.0 if mode == MODE_OFF else cc[CC_IDLE]
+    if mode <= MODE_IDLE or mode == MODE_DIRECT:  # no feedback
         for i in range(4):
-            pwm_out[i] = level
+            if mode == MODE_DIRECT:
+                pwm_out[i] = min(max(sp[SP_MOTOR + i], 0.0), cc[CC_SAT])
+            else:
+                pwm_out[i] = 0.0 if mode == MODE_OFF else cc[CC_IDLE]
         for i in range(MEM_MOTOR):
             mem[i] = 0.0
         mem[MEM_SAT_BASE] = 0.0

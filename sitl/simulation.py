@@ -180,7 +180,8 @@ class Simulation:
 
     @property
     def mode(self) -> str:
-        """'disarmed', 'idle' (armed on the ground), 'position', 'velocity', 'attitude', 'land'."""
+        """'disarmed', 'idle' (armed, on the ground), 'position', 'velocity', 'attitude', 'land',
+        'motors' (open loop)."""
         return self._request if self._armed else "disarmed"
 
     def arm(self) -> None:
@@ -206,6 +207,7 @@ class Simulation:
         mode = {
             "idle": ctl.MODE_IDLE,
             "attitude": ctl.MODE_ATTITUDE,
+            "motors": ctl.MODE_DIRECT,
         }.get(request, ctl.MODE_POSITION)
         if mode != previous:
             self._mem[: ctl.MEM_MOTOR] = 0.0
@@ -269,6 +271,18 @@ class Simulation:
         sp[ctl.SP_PHI], sp[ctl.SP_THETA], sp[ctl.SP_PSI] = phi, theta, psi
         sp[ctl.SP_THRUST] = thrust * max_thrust_n
         self._enter("attitude")
+
+    def command_motors(self, pwm: Sequence[float]) -> None:
+        """Open loop: drive the four rotors with these PWM commands (clipped to [0, saturation]).
+
+        Rotors as in the paper's mixer (eq 2): 1 and 2 on the pitch axis (1 aft, 2 forward),
+        3 and 4 on the roll axis (3 left, 4 right).
+        """
+        values = tuple(float(v) for v in pwm)
+        if len(values) != 4 or not all(math.isfinite(v) for v in values):
+            raise ValueError(f"motor PWM must be four finite numbers, got {pwm!r}")
+        self._sp[ctl.SP_MOTOR : ctl.SP_MOTOR + 4] = values
+        self._enter("motors")
 
     def command_hold(self) -> None:
         """Hold the current position and yaw (on the ground: stay idle)."""

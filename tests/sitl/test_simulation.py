@@ -221,3 +221,24 @@ def test_bad_inputs_are_refused(qball):
         sim.set_rotor_loss(5, 0.1)
     with pytest.raises(ValueError):
         sim.set_rotor_loss(1, 1.5)
+
+
+@pytest.mark.parametrize(
+    ("extra", "axis", "sign"),
+    [
+        ((1, -1, 0, 0), 1, -1),  # rotor 1 (aft) over rotor 2 (forward): nose down, NED pitch < 0
+        ((0, 0, 1, -1), 0, +1),  # rotor 3 (left) over rotor 4 (right): right side down, roll > 0
+    ],
+)
+def test_open_loop_motor_commands_tilt_as_the_mixer_says(qball, extra, axis, sign):
+    sim = _hovering(qball, noise=SensorNoise.none())
+    pwm = qball.hover_pwm + 0.0005 * np.array(extra)
+    sim.command_motors(pwm)
+    assert sim.mode == "motors"
+    sim.advance(0.4)
+    readings = sim.sensors()
+    assert readings.motor_pwm_cmd == pytest.approx(tuple(pwm))
+    assert sign * readings.attitude_rpy_rad[axis] > math.radians(2.0)
+    # Tilting moves it the way a multicopter moves: north'' = -g pitch, east'' = g roll.
+    horizontal = readings.velocity_ned_m_s[0] if axis == 1 else readings.velocity_ned_m_s[1]
+    assert horizontal * (-1 if axis == 1 else 1) * readings.attitude_rpy_rad[axis] > 0
