@@ -85,12 +85,18 @@ def test_east_and_down_follow_ned(qball):
 
 
 def test_fig2_partial_rotor_loss_dips_then_recovers_the_position(qball):
-    """Paper Fig 2: w2 = 0.4 in hover; height drops, then the integral action brings it back."""
-    sim = _hovering(qball, noise=SensorNoise())
-    t_fault = sim.t_s
-    sim.set_rotor_loss(2, 0.4)
+    """Paper Fig 2: w2 = 0.4 at 31.5 s in hover; height drops, then integral action restores it."""
+    sim = Simulation(qball, noise=SensorNoise())
+    sim.schedule_faults(FaultSchedule.parse(["2:0.4@31.5"]))
+    sim.arm()
+    sim.command_position(HOVER_NED)
+    sim.advance(31.0)
+    assert sim.rotor_loss == (0.0, 0.0, 0.0, 0.0)
+    t_fault = 31.5
+    trace = _trace(sim, 16.0)
     assert sim.rotor_loss == (0.0, 0.4, 0.0, 0.0)
-    trace = _trace(sim, 15.0)
+    before = trace[:, 0] < t_fault
+    assert np.abs(trace[before, 1 + model.IZ] - 0.3).max() < 0.005  # steady hover until then
     z = trace[:, 1 + model.IZ]
     error = np.linalg.norm(trace[:, 1:4] - [0.0, 0.0, 0.3], axis=1)
     assert 0.3 - z.min() > 0.03  # it dips ...
