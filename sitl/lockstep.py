@@ -17,8 +17,8 @@ from numba import njit
 
 from qball_gcs.core import model as qmodel
 from qball_gcs.core.model import IMOTOR, IPSI, IR, IVX, IZ, rk4_step
-from sitl import controller
-from sitl.controller import (
+from sitl import control_law, controller
+from sitl.control_law import (
     MODE_OFF,
     N_ATT,
     N_CTRL_CONSTS,
@@ -30,7 +30,7 @@ from sitl.controller import (
 
 # Status vector layout, shape (N_STATUS,).
 (
-    ST_MODE,  # controller mode (sitl.controller.MODE_*)
+    ST_MODE,  # controller mode (sitl.control_law.MODE_*)
     ST_STEP,  # physics steps taken since start
     ST_NOISE,  # next unused row of the noise buffer
     ST_ON_GROUND,  # 1.0 while resting on the ground
@@ -67,7 +67,7 @@ def pack_fixed(model_consts, gains, noise_std) -> np.ndarray:
     ).astype(np.float64)
 
 
-@njit(cache=True)
+@njit  # not cached on its own: it uses the model's layout (compiled into kernel()'s cache)
 def _ground_contact(state):
     """Project the state onto the ground if it went below it; True when it rests there.
 
@@ -84,9 +84,9 @@ def _ground_contact(state):
 
 
 def _source_fingerprint() -> int:
-    """Hash of the sources the compiled loop is built from (this module, controller, model)."""
+    """Hash of the sources the compiled loop is built from (this module, the law, the model)."""
     digest = hashlib.sha256()
-    for module in (qmodel, controller, sys.modules[__name__]):
+    for module in (qmodel, control_law, controller, sys.modules[__name__]):
         digest.update(inspect.getsource(module).encode())
     return int(digest.hexdigest()[:15], 16)
 

@@ -17,6 +17,7 @@ import numpy as np
 from qball_gcs.core import frames
 from qball_gcs.core import model as qmodel
 from qball_gcs.core.params import VehicleParams
+from sitl import control_law as law
 from sitl import controller as ctl
 from sitl import lockstep as ls
 from sitl.faults import FaultSchedule, ScheduledFault
@@ -116,7 +117,7 @@ class Simulation:
             self._run(stop - step)
             if stop == self._fault_step:
                 self._apply_due_faults()
-        if self._armed and self._status[ls.ST_MODE] == ctl.MODE_OFF:
+        if self._armed and self._status[ls.ST_MODE] == law.MODE_OFF:
             # Land mode disarmed itself on touchdown inside the compiled loop.
             self._armed = False
             self._request = "idle"
@@ -192,7 +193,7 @@ class Simulation:
 
     def disarm(self) -> None:
         self._armed = False
-        self._status[ls.ST_MODE] = ctl.MODE_OFF
+        self._status[ls.ST_MODE] = law.MODE_OFF
         self._status[ls.ST_DISARM_ON_TOUCHDOWN] = 0.0
         if self._request == "land":
             self._request = "idle"
@@ -205,21 +206,21 @@ class Simulation:
         if not self._armed:
             return
         mode = {
-            "idle": ctl.MODE_IDLE,
-            "attitude": ctl.MODE_ATTITUDE,
-            "motors": ctl.MODE_DIRECT,
-        }.get(request, ctl.MODE_POSITION)
+            "idle": law.MODE_IDLE,
+            "attitude": law.MODE_ATTITUDE,
+            "motors": law.MODE_DIRECT,
+        }.get(request, law.MODE_POSITION)
         if mode != previous:
-            self._mem[: ctl.MEM_MOTOR] = 0.0
+            self._mem[: law.MEM_MOTOR] = 0.0
             # The reference model starts from where the vehicle is, as it is moving.
-            self._mem[ctl.MEM_REF : ctl.MEM_REF + 6] = self._state[qmodel.IX : qmodel.IVZ + 1]
+            self._mem[law.MEM_REF : law.MEM_REF + 6] = self._state[qmodel.IX : qmodel.IVZ + 1]
         self._status[ls.ST_MODE] = mode
 
     def _yaw_or_current(self, yaw_rad: float | None) -> float:
         if yaw_rad is not None:
             return frames.euler_paper_from_ned(0.0, 0.0, float(yaw_rad))[2]
         if self._request in _POSITION_FAMILY:
-            return float(self._sp[ctl.SP_PSI])
+            return float(self._sp[law.SP_PSI])
         return float(self._state[qmodel.IPSI])
 
     # --- commands (NED) -------------------------------------------------------------------
@@ -233,15 +234,15 @@ class Simulation:
         """Track a position with optional velocity and acceleration feed-forward (NED, yaw NED)."""
         sp = self._sp
         psi = self._yaw_or_current(yaw_rad)
-        sp[ctl.SP_X : ctl.SP_Z + 1] = frames.paper_from_ned(*_vec3(position_ned_m, "position"))
+        sp[law.SP_X : law.SP_Z + 1] = frames.paper_from_ned(*_vec3(position_ned_m, "position"))
         vel = (0.0, 0.0, 0.0) if velocity_ned_m_s is None else _vec3(velocity_ned_m_s, "velocity")
         acc = (0.0, 0.0, 0.0) if accel_ned_m_s2 is None else _vec3(accel_ned_m_s2, "accel")
-        sp[ctl.SP_VX : ctl.SP_VZ + 1] = frames.paper_from_ned(*vel)
-        sp[ctl.SP_AX : ctl.SP_AZ + 1] = frames.paper_from_ned(*acc)
-        sp[ctl.SP_PSI] = psi
-        sp[ctl.SP_INTEGRATE] = 0.0
+        sp[law.SP_VX : law.SP_VZ + 1] = frames.paper_from_ned(*vel)
+        sp[law.SP_AX : law.SP_AZ + 1] = frames.paper_from_ned(*acc)
+        sp[law.SP_PSI] = psi
+        sp[law.SP_INTEGRATE] = 0.0
         # Only a bare position is smoothed; a setpoint with velocity is a trajectory already.
-        sp[ctl.SP_SMOOTH] = 1.0 if velocity_ned_m_s is None and accel_ned_m_s2 is None else 0.0
+        sp[law.SP_SMOOTH] = 1.0 if velocity_ned_m_s is None and accel_ned_m_s2 is None else 0.0
         self._enter("position")
 
     def command_velocity(
@@ -250,11 +251,11 @@ class Simulation:
         """Fly a velocity (NED): the position setpoint moves with it from where the vehicle is."""
         psi = self._yaw_or_current(yaw_rad)
         self._hold_here(psi)
-        self._sp[ctl.SP_VX : ctl.SP_VZ + 1] = frames.paper_from_ned(
+        self._sp[law.SP_VX : law.SP_VZ + 1] = frames.paper_from_ned(
             *_vec3(velocity_ned_m_s, "velocity")
         )
-        self._sp[ctl.SP_INTEGRATE] = 1.0
-        self._sp[ctl.SP_Z_FLOOR] = -math.inf
+        self._sp[law.SP_INTEGRATE] = 1.0
+        self._sp[law.SP_Z_FLOOR] = -math.inf
         self._enter("velocity")
 
     def command_attitude(
@@ -268,8 +269,8 @@ class Simulation:
         thrust = min(max(float(thrust_normalised), 0.0), 1.0)
         max_thrust_n = 4.0 * self.params.thrust_gain_n * self.params.pwm_saturation
         sp = self._sp
-        sp[ctl.SP_PHI], sp[ctl.SP_THETA], sp[ctl.SP_PSI] = phi, theta, psi
-        sp[ctl.SP_THRUST] = thrust * max_thrust_n
+        sp[law.SP_PHI], sp[law.SP_THETA], sp[law.SP_PSI] = phi, theta, psi
+        sp[law.SP_THRUST] = thrust * max_thrust_n
         self._enter("attitude")
 
     def command_motors(self, pwm: Sequence[float]) -> None:
@@ -281,7 +282,7 @@ class Simulation:
         values = tuple(float(v) for v in pwm)
         if len(values) != 4 or not all(math.isfinite(v) for v in values):
             raise ValueError(f"motor PWM must be four finite numbers, got {pwm!r}")
-        self._sp[ctl.SP_MOTOR : ctl.SP_MOTOR + 4] = values
+        self._sp[law.SP_MOTOR : law.SP_MOTOR + 4] = values
         self._enter("motors")
 
     def command_hold(self) -> None:
@@ -295,18 +296,18 @@ class Simulation:
     def command_land(self) -> None:
         """Descend at land_speed_m_s where it is and disarm after touchdown."""
         self._hold_here(self._yaw_or_current(None))
-        self._sp[ctl.SP_VZ] = -self._land_speed_m_s
-        self._sp[ctl.SP_INTEGRATE] = 1.0
-        self._sp[ctl.SP_Z_FLOOR] = _LAND_FLOOR_M
+        self._sp[law.SP_VZ] = -self._land_speed_m_s
+        self._sp[law.SP_INTEGRATE] = 1.0
+        self._sp[law.SP_Z_FLOOR] = _LAND_FLOOR_M
         self._enter("land")
 
     def _hold_here(self, psi_rad: float) -> None:
         sp = self._sp
-        sp[ctl.SP_X : ctl.SP_Z + 1] = self._state[qmodel.IX : qmodel.IZ + 1]
-        sp[ctl.SP_VX : ctl.SP_AZ + 1] = 0.0
-        sp[ctl.SP_PSI] = psi_rad
-        sp[ctl.SP_INTEGRATE] = 0.0
-        sp[ctl.SP_SMOOTH] = 0.0
+        sp[law.SP_X : law.SP_Z + 1] = self._state[qmodel.IX : qmodel.IZ + 1]
+        sp[law.SP_VX : law.SP_AZ + 1] = 0.0
+        sp[law.SP_PSI] = psi_rad
+        sp[law.SP_INTEGRATE] = 0.0
+        sp[law.SP_SMOOTH] = 0.0
 
     # --- readings -------------------------------------------------------------------------
     def sensors(self) -> SensorReadings:

@@ -4,6 +4,7 @@ caching, the forward mixer of paper eq 2 as the oracle of its inverse, saturatio
 import numpy as np
 import pytest
 
+from sitl import control_law as law
 from sitl import controller as ctl
 
 
@@ -42,7 +43,7 @@ def test_mixer_inverts_paper_eq2_when_unsaturated(qball):
     for _ in range(50):
         pwm = rng.uniform(0.01, 0.04, 4)
         wanted = _forward_mixer(qball, pwm)
-        shifted, yaw_scaled = ctl.mix(*wanted, cc, out)
+        shifted, yaw_scaled = law.mix(*wanted, cc, out)
         assert not shifted and not yaw_scaled
         np.testing.assert_allclose(out, pwm, rtol=1e-12, atol=1e-15)
 
@@ -52,14 +53,14 @@ def test_mixer_keeps_torques_and_drops_thrust_then_yaw_on_saturation(qball):
     out = np.empty(4)
     # Too much thrust: collective is shifted down, roll and pitch torques stay exact.
     wanted = np.array([4.0 * qball.thrust_gain_n * 0.049, 0.3, -0.2, 0.0])
-    shifted, yaw_scaled = ctl.mix(*wanted, cc, out)
+    shifted, yaw_scaled = law.mix(*wanted, cc, out)
     assert shifted and not yaw_scaled
     assert out.max() == pytest.approx(qball.pwm_saturation) and out.min() >= 0.0
     got = _forward_mixer(qball, out)
     assert got[1] == pytest.approx(0.3) and got[2] == pytest.approx(-0.2)
     # A yaw torque beyond the range is scaled down, still no motor outside [0, sat].
     wanted = np.array([4.0 * qball.thrust_gain_n * qball.hover_pwm, 0.1, 0.0, 50.0])
-    shifted, yaw_scaled = ctl.mix(*wanted, cc, out)
+    shifted, yaw_scaled = law.mix(*wanted, cc, out)
     assert yaw_scaled
     assert out.min() >= 0.0 and out.max() <= qball.pwm_saturation + 1e-15
     got = _forward_mixer(qball, out)
