@@ -3,6 +3,8 @@ caching, the forward mixer of paper eq 2 as the oracle of its inverse, saturatio
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from sitl import control_law as law
 from sitl import controller as ctl
@@ -66,3 +68,21 @@ def test_mixer_keeps_torques_and_drops_thrust_then_yaw_on_saturation(qball):
     got = _forward_mixer(qball, out)
     assert got[1] == pytest.approx(0.1)
     assert 0.0 < got[3] < 50.0
+
+
+@settings(max_examples=300, deadline=None)
+@given(
+    thrust=st.floats(-50.0, 200.0),
+    tau_theta=st.floats(-5.0, 5.0),
+    tau_phi=st.floats(-5.0, 5.0),
+    tau_psi=st.floats(-100.0, 100.0),
+)
+def test_mixer_output_is_always_a_valid_command(qball, thrust, tau_theta, tau_phi, tau_psi):
+    cc = ctl.design_gains(qball).consts
+    out = np.empty(4)
+    shifted, yaw_scaled = law.mix(thrust, tau_theta, tau_phi, tau_psi, cc, out)
+    assert np.all(out >= 0.0) and np.all(out <= qball.pwm_saturation)
+    if not shifted and not yaw_scaled:
+        np.testing.assert_allclose(
+            _forward_mixer(qball, out), [thrust, tau_theta, tau_phi, tau_psi], atol=1e-9
+        )
