@@ -98,26 +98,27 @@ class Simulation:
         self._request = "idle"  # what the vehicle does once armed
         self._schedule = FaultSchedule()
         self._fault_step = math.inf  # physics step of the next scheduled fault
+        self._step = 0  # physics steps taken
         self._applied: list[AppliedFault] = []
 
     # --- time -----------------------------------------------------------------------------
     @property
     def t_s(self) -> float:
         """Simulated seconds since start (a whole number of physics steps)."""
-        return int(self._status[ls.ST_STEP]) * self._dt_s
+        return self._step * self._dt_s
 
     def advance(self, dt_s: float) -> None:
         """Run physics and controller for dt_s simulated seconds (whole steps, no drift)."""
-        if not (math.isfinite(dt_s) and dt_s >= 0.0):
+        if not 0.0 <= dt_s < math.inf:  # also refuses NaN
             raise ValueError(f"dt_s must be finite and >= 0, got {dt_s}")
         self._time_target_s += dt_s
         target_step = math.floor(self._time_target_s * self.physics_hz + 1e-6)
-        while (step := int(self._status[ls.ST_STEP])) < target_step:
+        while self._step < target_step:
             stop = min(target_step, self._fault_step)
-            self._run(stop - step)
+            self._run(stop - self._step)
             if stop == self._fault_step:
                 self._apply_due_faults()
-        if self._armed and self._status[ls.ST_MODE] == law.MODE_OFF:
+        if self._request == "land" and self._armed and self._status[ls.ST_MODE] == law.MODE_OFF:
             # Land mode disarmed itself on touchdown inside the compiled loop.
             self._armed = False
             self._request = "idle"
@@ -127,6 +128,7 @@ class Simulation:
             done = self._kernel(
                 self._work, self._fixed, self._noise_buf, self._dt_s, self._decimation, n_steps
             )
+            self._step += done  # mirrors status[ST_STEP] without reading numpy scalars
             n_steps -= done
             if n_steps > 0:
                 self._noise_buf = self._control_rng.standard_normal((_NOISE_ROWS, 12))
@@ -158,7 +160,7 @@ class Simulation:
         return math.ceil(t_s * self.physics_hz - 1e-6)
 
     def _apply_due_faults(self) -> None:
-        step = int(self._status[ls.ST_STEP])
+        step = self._step
         due = [f for f in self._schedule.faults if self._step_of(f.t_s) <= step]
         if due:
             rest = tuple(f for f in self._schedule.faults if self._step_of(f.t_s) > step)
