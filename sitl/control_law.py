@@ -212,13 +212,24 @@ def _limit_xy_z(vec, limit_xy, limit_z):
 
 
 @njit(cache=True)
-def _position_law(meas, sp, mem, cc, k_pos, dt_s, integrate, integrate_yaw):
-    """Position-mode LQR: returns (U_z, tau_theta, tau_phi, tau_psi)."""
+def _position_law(meas, sp, mem, cc, k_pos, dt_s, on_ground, integrate, integrate_yaw):
+    """Position-mode LQR: returns (U_z, tau_theta, tau_phi, tau_psi).
+
+    On the ground only height is controlled (the ground holds it level and in place): the
+    horizontal reference waits at the vehicle until it lifts off, so it climbs off vertically.
+    """
     m, g = cc[CC_M], cc[CC_G]
     phi, theta, psi = meas[6], meas[7], meas[8]
     tilt_cos = max(math.cos(phi) * math.cos(theta), 0.5)
+    if on_ground:
+        for i in range(2):
+            mem[MEM_REF + i] = meas[i]
+            mem[MEM_REF + 3 + i] = 0.0
     ref = np.empty(9)
     _reference(sp, mem, cc, dt_s, ref)
+    if on_ground:
+        for i in range(2):
+            ref[i], ref[3 + i], ref[6 + i] = meas[i], meas[3 + i], 0.0
     cpsi, spsi = math.cos(psi), math.sin(psi)
     # World errors, bounded so that a far setpoint is approached rather than stepped to;
     # integrators stop while an error is clipped (no windup on a long approach).
@@ -332,7 +343,7 @@ def control_step(meas, sp, mem, mode, on_ground, k_pos, k_att, cc, dt_s, pwm_out
         integrate_yaw = mem[MEM_SAT_YAW] == 0.0 and not on_ground
         if mode == MODE_POSITION:
             u_z, tau_theta, tau_phi, tau_psi = _position_law(
-                meas, sp, mem, cc, k_pos, dt_s, integrate, integrate_yaw
+                meas, sp, mem, cc, k_pos, dt_s, on_ground, integrate, integrate_yaw
             )
         else:
             u_z, tau_theta, tau_phi, tau_psi = _attitude_law(

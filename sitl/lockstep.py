@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import hashlib
 import inspect
+import math
 import sys
 from functools import lru_cache
 
@@ -68,15 +69,17 @@ def pack_fixed(model_consts, gains, noise_std) -> np.ndarray:
 
 
 @njit  # not cached on its own: it uses the model's layout (compiled into kernel()'s cache)
-def _ground_contact(state):
+def _ground_contact(state, psi_before):
     """Project the state onto the ground if it went below it; True when it rests there.
 
-    The ground is rigid, level and sticky: a vehicle that reaches z = 0 stops there, level and
-    still (yaw kept), until the thrust lifts it again.
+    The ground is rigid, level and sticky: a vehicle that reaches z = 0 stops there, level,
+    still and without turning, until the thrust lifts it again.
     """
     if state[IZ] > 0.0:
         return False
     state[IZ] = 0.0
+    if psi_before == psi_before:  # not NaN: friction also holds the heading
+        state[IPSI] = psi_before
     for i in range(IVX, IR + 1):
         if i != IPSI:
             state[i] = 0.0
@@ -177,8 +180,9 @@ def run_steps(
                 dt_s * decimation,
                 pwm_cmd,
             )
+        psi_before = state[IPSI] if status[ST_ON_GROUND] != 0.0 else math.nan
         state[:] = rk4_step(state, pwm_cmd, loss, consts, dt_s)
-        on_ground = _ground_contact(state)
+        on_ground = _ground_contact(state, psi_before)
         if on_ground:
             # Resting needs the thrust below the weight; otherwise it is lifting off.
             thrust = 0.0

@@ -248,3 +248,17 @@ def test_open_loop_motor_commands_tilt_as_the_mixer_says(qball, extra, axis, sig
     # Tilting moves it the way a multicopter moves: north'' = -g pitch, east'' = g roll.
     horizontal = readings.velocity_ned_m_s[0] if axis == 1 else readings.velocity_ned_m_s[1]
     assert horizontal * (-1 if axis == 1 else 1) * readings.attitude_rpy_rad[axis] > 0
+
+
+def test_from_the_ground_straight_to_a_target_lifts_off_and_arrives(qball):
+    """The MAVSDK scenario: armed on the ground, offboard to 1.5 m north and 0.3 m up."""
+    sim = Simulation(qball)
+    sim.arm()
+    sim.command_position((1.5, 0.0, -0.3))
+    trace = _trace(sim, 8.0)
+    psi = trace[:, 1 + model.IPSI]
+    assert np.degrees(np.abs(psi).max()) < 2.0  # no turning on the ground or after
+    assert trace[:, 1 + model.IZ].min() >= 0.0
+    lifted = np.flatnonzero(trace[:, 1 + model.IZ] > 0.01)
+    assert lifted.size and trace[lifted[0], 0] < 1.0
+    assert sim.sensors().position_ned_m == pytest.approx((1.5, 0.0, -0.3), abs=0.05)
