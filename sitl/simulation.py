@@ -324,6 +324,23 @@ class Simulation:
         """A copy of the 16-state vector, paper frame (see qball_gcs/core/model.py)."""
         return self._state.copy()
 
+    def set_true_state(self, state: Sequence[float]) -> None:
+        """Place the vehicle in a given 16-state (paper frame), e.g. on a trajectory, for tests.
+
+        The controller's motor-lag estimate is set to the motors given; integrators are cleared.
+        """
+        values = np.asarray(state, dtype=np.float64)
+        if values.shape != (qmodel.N_STATE,) or not np.all(np.isfinite(values)):
+            raise ValueError(f"state must be {qmodel.N_STATE} finite numbers")
+        if values[qmodel.IZ] < 0.0:
+            raise ValueError("state is below the ground (z < 0)")
+        self._state[:] = values
+        self._mem[: law.MEM_MOTOR] = 0.0
+        self._mem[law.MEM_MOTOR : law.MEM_MOTOR + 4] = values[qmodel.IMOTOR :]
+        self._mem[law.MEM_REF : law.MEM_REF + 6] = values[qmodel.IX : qmodel.IVZ + 1]
+        self._status[ls.ST_ON_GROUND] = 0.0
+        self._status[ls.ST_GROUND_S] = 0.0
+
 
 def _vec3(values: Sequence[float], what: str) -> tuple[float, float, float]:
     out = tuple(float(v) for v in values)
