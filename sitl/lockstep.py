@@ -17,7 +17,7 @@ import numpy as np
 from numba import njit
 
 from qball_gcs.core import model as qmodel
-from qball_gcs.core.model import IMOTOR, IPSI, IR, IVX, IZ, rk4_step
+from qball_gcs.core.model import IMOTOR, IPSI, IR, IVX, IZ, N_STATE, state_derivative
 from sitl import control_law, controller
 from sitl.control_law import (
     MODE_OFF,
@@ -66,6 +66,27 @@ def pack_fixed(model_consts, gains, noise_std) -> np.ndarray:
     return np.concatenate(
         [model_consts, gains.consts, gains.position.ravel(), gains.attitude.ravel(), noise_std]
     ).astype(np.float64)
+
+
+@njit  # not cached on its own: it calls the model (compiled into kernel()'s cache)
+def rk4_step_inplace(state, pwm_cmd, loss, consts, dt_s, scratch):
+    """qball_gcs.core.model.rk4_step, bit for bit, updating `state` in place.
+
+    The same derivative and the same arithmetic in the same order, without the ten temporary
+    arrays the expression form allocates per step (about a quarter of the loop's time).
+    """
+    k1 = state_derivative(state, pwm_cmd, loss, consts)
+    for i in range(N_STATE):
+        scratch[i] = state[i] + 0.5 * dt_s * k1[i]
+    k2 = state_derivative(scratch, pwm_cmd, loss, consts)
+    for i in range(N_STATE):
+        scratch[i] = state[i] + 0.5 * dt_s * k2[i]
+    k3 = state_derivative(scratch, pwm_cmd, loss, consts)
+    for i in range(N_STATE):
+        scratch[i] = state[i] + dt_s * k3[i]
+    k4 = state_derivative(scratch, pwm_cmd, loss, consts)
+    for i in range(N_STATE):
+        state[i] = state[i] + dt_s / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
 
 
 @njit  # not cached on its own: it uses the model's layout (compiled into kernel()'s cache)
@@ -158,6 +179,7 @@ def run_steps(
     n_steps only when the noise buffer ran out (refill it and call again).
     """
     meas = np.empty(12)
+    scratch = np.empty(N_STATE)
     weight = consts[0] * consts[1]  # m g (model_constants layout)
     for done in range(n_steps):
         step = int(status[ST_STEP])
@@ -181,7 +203,7 @@ def run_steps(
                 pwm_cmd,
             )
         psi_before = state[IPSI] if status[ST_ON_GROUND] != 0.0 else math.nan
-        state[:] = rk4_step(state, pwm_cmd, loss, consts, dt_s)
+        rk4_step_inplace(state, pwm_cmd, loss, consts, dt_s, scratch)
         on_ground = _ground_contact(state, psi_before)
         if on_ground:
             # Resting needs the thrust below the weight; otherwise it is lifting off.
