@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import argparse
 import math
+import os
 import time
 
 import numpy as np
@@ -162,6 +163,8 @@ def main() -> None:
     parser.add_argument("--repeats", type=int, default=3, help="runs per figure, best kept")
     args = parser.parse_args()
     p = load_vehicle_config("qball_x4").vehicle
+    load = os.getloadavg()[0]
+    print(f"load average {load:.1f} on {os.cpu_count()} cores (figures scale down with load)")
     gap = check_numpy_model(p)
     print(f"numpy model vs compiled model, max |difference| over 200 steps: {gap:.1e}")
     numpy = max(numpy_rtf(p, min(args.seconds, 3.0)) for _ in range(args.repeats))
