@@ -1,7 +1,8 @@
 """Read and validate configuration files at the edge; the core receives validated values.
 
-A config file is TOML with a `[vehicle]` table (see `configs/qball_x4.toml`) and an optional
-`[limits]` table. Errors name the file and the field, in one line.
+A config file is TOML with a `[vehicle]` table (see `configs/qball_x4.toml`), an optional
+`[limits]` table and an optional `[fdd]` table (fault diagnosis: motor order, frame, estimator and
+monitor tuning; see `qball_gcs/fdd_settings.py`). Errors name the file and the field, in one line.
 """
 
 from __future__ import annotations
@@ -12,6 +13,7 @@ from pathlib import Path
 from pydantic import BaseModel, ConfigDict, ValidationError
 
 from qball_gcs.core.params import PlanningLimits, VehicleParams
+from qball_gcs.fdd_settings import FddSettings
 
 DEFAULT_PRESET = "qball_x4"
 _SOURCE_CONFIGS = Path(__file__).resolve().parent.parent / "configs"
@@ -26,6 +28,7 @@ class VehicleConfig(BaseModel):
 
     vehicle: VehicleParams
     limits: PlanningLimits = PlanningLimits()
+    fdd: FddSettings = FddSettings()  # motor order, frame, estimator and monitor tuning
 
 
 def resolve_config_path(name_or_path: str | Path) -> Path:

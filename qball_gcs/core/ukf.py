@@ -134,6 +134,13 @@ class _RowsInOrder:
         return next(self._rows)
 
 
+class _AllRows:
+    """h(x) of every sigma point at once: `rows_of(sigmas)` -> (n, dim_z)."""
+
+    def __init__(self, rows_of):
+        self.rows_of = rows_of
+
+
 class _VectorSigmaPoints(MerweScaledSigmaPoints):
     """filterpy's Merwe points and weights; the points built in one array operation.
 
@@ -272,6 +279,61 @@ class RotorLossEstimator:
         z = np.concatenate([rates, np.asarray(specific_force_m_s2, float)])
         return self._measure("imu", t_s, z, None)
 
+    def update_stacked(
+        self,
+        t_s: float,
+        *,
+        xyz_m=None,
+        euler_rad=None,
+        rates_rad_s=None,
+        specific_force_m_s2=None,
+    ) -> bool:
+        """Position, attitude and IMU measured at one vehicle time, as ONE filter update.
+
+        Same arguments and frames as `update_position`, `update_attitude` and `update_imu`; any
+        may be left out. Stacking z (block-diagonal R) gives the same posterior as the separate
+        updates for the linear parts (position, angles, rates) and costs one filterpy update
+        instead of three. Each part is admitted as its own update would be (order, duplicates,
+        finite); returns True if any part was used (`last_nis["stacked"]` then holds the NIS).
+        """
+        t_s = float(t_s)
+        parts = []
+        if xyz_m is not None:
+            parts.append(("position", np.asarray(xyz_m, float), "position"))
+        if euler_rad is not None:
+            z = np.array(euler_rad, dtype=np.float64)
+            psi_est = self._ukf.x[model.IPSI]
+            z[2] = psi_est + math.remainder(z[2] - psi_est, 2.0 * math.pi)
+            parts.append(("attitude", z, "attitude"))
+        if rates_rad_s is not None:
+            if specific_force_m_s2 is None:
+                parts.append(("imu", np.asarray(rates_rad_s, float), "rates"))
+            else:
+                z = np.concatenate([rates_rad_s, specific_force_m_s2]).astype(np.float64)
+                parts.append(("imu", z, "imu"))
+        not_before = self._t_s
+        kept = [p for p in parts if self._finite(p[1], t_s) and self._admit(p[0], t_s, not_before)]
+        if not kept:
+            return False
+        thrust_per_kg = self._thrust_per_kg
+        getters = {
+            "position": lambda s: s[:, model.IX : model.IX + 3],
+            "attitude": lambda s: s[:, model.IPHI : model.IPHI + 3],
+            "rates": lambda s: s[:, model.IP : model.IP + 3],
+            "imu": lambda s: _imu_of_sigmas(s, thrust_per_kg),
+        }
+        used = [getters[key] for _, _, key in kept]
+        z = np.concatenate([p[1] for p in kept])
+        r = np.zeros((len(z), len(z)))
+        i = 0
+        for _, part, key in kept:
+            n = len(part)
+            r[i : i + n, i : i + n] = self._r[key]
+            i += n
+        rows = _AllRows(lambda sigmas: np.hstack([get(sigmas) for get in used]))
+        self._apply("stacked", t_s, z, r, rows)
+        return True
+
     # ---- outputs ------------------------------------------------------------------------------
 
     @property
@@ -344,25 +406,31 @@ class RotorLossEstimator:
         t_s = float(t_s)
         if not (self._finite(z, t_s) and self._admit(stream, t_s, self._t_s)):
             return False
+        if hx is None:
+            hx = _AllRows(lambda sigmas: _imu_of_sigmas(sigmas, self._thrust_per_kg))
+        self._apply(stream, t_s, z, self._r[r_key or stream], hx)
+        return True
+
+    def _apply(self, nis_key, t_s, z, r, hx) -> None:
+        """Predict to `t_s`, update with `z` (noise `r`); hx per sigma point or `_AllRows`."""
         ukf = self._ukf
         x_before = ukf.x.copy()
         try:
             self._predict_to(t_s)
             if not self._sigmas_fresh:  # a second update at the same time, or x was clipped
                 ukf.sigmas_f = ukf.points_fn.sigma_points(ukf.x, ukf.P)
-            if hx is None:
-                hx = _RowsInOrder(_imu_of_sigmas(ukf.sigmas_f, self._thrust_per_kg))
-            ukf.update(z, R=self._r[r_key or stream], hx=hx)
+            if isinstance(hx, _AllRows):
+                hx = _RowsInOrder(hx.rows_of(ukf.sigmas_f))
+            ukf.update(z, R=r, hx=hx)
             if not np.all(np.isfinite(ukf.x)):
                 raise np.linalg.LinAlgError("non-finite state after update")
         except np.linalg.LinAlgError:
             self._reset(x_before, t_s)
-            return True
+            return
         ukf.P = 0.5 * (ukf.P + ukf.P.T)  # symmetric again after the K S K^T subtraction
         self._constrain()
         self._sigmas_fresh = False
-        self.last_nis[stream] = float(ukf.y @ ukf.SI @ ukf.y)
-        return True
+        self.last_nis[nis_key] = float(ukf.y @ ukf.SI @ ukf.y)
 
     def _reset(self, x_good: np.ndarray, t_s: float) -> None:
         """Numerical failure (covariance lost definiteness): keep the last good mean, restart P.

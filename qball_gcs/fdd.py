@@ -1,0 +1,392 @@
+"""The fault-diagnosis pipeline: telemetry samples in, fault events out; live and replay alike.
+
+`FaultPipeline.feed(sample)` takes the samples of `core/telemetry.py` (world NED, body FRD, ESC
+microseconds, vehicle time) as the codec or the ULog reader make them, and returns the events they
+raised, as JSON-able dicts like the live service's:
+
+    fault_detected    {rotor, motor_output, t_vehicle_s}
+    fault_identified  {rotor, motor_output, w, sigma, t_vehicle_s}
+    stream_missing    {stream, t_vehicle_s}       a required stream never came or stopped
+    stream_restored   {stream, t_vehicle_s}       ... and is back without gaps
+    fdd_started       {t_vehicle_s}               estimator (re)initialised from measurements
+    fdd_stopped       {reason, t_vehicle_s}       landed, disarmed, or a stream went missing
+
+`rotor` is the model's rotor number (1..4, paper numbering, what the re-planner uses);
+`motor_output` is the autopilot output that drives it (see `fdd_settings` for the motor order).
+
+What the estimator expects and how the pipeline gives it that:
+- Paper frame: every value goes through `core/frames.py`, then is turned by the configured frame
+  yaw offset (X frames) into the model's body frame.
+- Qball PWM: output microseconds through `VehicleParams.us_to_pwm`, per configured output.
+- Time order: streams stamp their samples at slightly different moments, and the estimator drops
+  anything older than its own time. Samples wait `reorder_window_s` in a heap and leave it in
+  vehicle-time order (an input before a measurement at the same time); `flush()` empties it.
+- Gaps: a required stream silent for longer than its timeout stops the estimator (predicting
+  on a stale input diverges); it restarts from the measurements once every stream is back.
+  Vehicle time jumping back by more than a second is a reboot: everything starts afresh.
+- On the ground the model (no ground contact) is wrong: the estimator runs only while the vehicle
+  is airborne, judged from the commanded PWM against hover PWM (and the arming state, if sent).
+"""
+
+from __future__ import annotations
+
+import heapq
+import math
+from collections.abc import Iterable, Iterator
+from dataclasses import dataclass
+
+import numpy as np
+
+from qball_gcs.core import frames, model
+from qball_gcs.core.fault import FaultDetected, FaultMonitor, MonitorTuning
+from qball_gcs.core.params import VehicleParams
+from qball_gcs.core.telemetry import (
+    AttitudeSample,
+    ImuSample,
+    MotorOutputSample,
+    PositionSample,
+    VehicleStatusSample,
+)
+from qball_gcs.core.ukf import RotorLossEstimator, UkfTuning
+from qball_gcs.fdd_settings import FddSettings
+
+_REBOOT_BACK_S = 1.0
+# Order of streams at one vehicle time: the input first, so it applies from that instant.
+_PRIORITY = {"status": 0, "pwm": 1, "position": 2, "attitude": 3, "imu": 4}
+_MEASUREMENTS = ("position", "attitude", "imu")
+
+
+@dataclass(frozen=True)
+class EstimateTrace:
+    """Recorded estimates: vehicle time (n,) [s], w (n, 4) and its standard deviation (n, 4)."""
+
+    t_vehicle_s: np.ndarray
+    w: np.ndarray
+    sigma: np.ndarray
+
+
+class _Stream:
+    """When a required stream was last heard, since when without a gap, and if reported missing."""
+
+    __slots__ = ("last_s", "run_since_s", "missing")
+
+    def __init__(self):
+        self.last_s: float | None = None
+        self.run_since_s: float | None = None
+        self.missing = False
+
+
+class FaultPipeline:
+    """Rotor fault diagnosis over one vehicle's telemetry. Not thread-safe: feed from one place."""
+
+    def __init__(
+        self,
+        vehicle_params: VehicleParams,
+        ukf_tuning: UkfTuning | None = None,
+        monitor_tuning: MonitorTuning | None = None,
+        *,
+        settings: FddSettings | None = None,
+        estimator_cls=RotorLossEstimator,
+    ):
+        self.settings = settings or FddSettings()
+        self.params = vehicle_params
+        self.ukf_tuning = ukf_tuning or self.settings.ukf
+        self.monitor_tuning = monitor_tuning or self.settings.monitor
+        self._estimator_cls = estimator_cls
+        self._outputs = [i - 1 for i in self.settings.motor_outputs]
+        self._n_outputs = max(self.settings.motor_outputs)
+        yaw = math.radians(self.settings.frame_yaw_offset_deg)
+        self._turned = yaw != 0.0
+        self._cos, self._sin = math.cos(yaw), math.sin(yaw)
+        esc = vehicle_params.esc
+        self._us0 = esc.pwm_us_at_zero
+        span_us = esc.pwm_us_at_saturation - esc.pwm_us_at_zero
+        self._us_scale = vehicle_params.pwm_saturation / span_us  # us_to_pwm, unrolled
+        self._hover_pwm = vehicle_params.hover_pwm
+        self._timeouts = {
+            "pwm": self.ukf_tuning.pwm_timeout_s,
+            "position": self.ukf_tuning.position_timeout_s,
+            "attitude": self.ukf_tuning.attitude_timeout_s,
+            "imu": self.ukf_tuning.imu_timeout_s,
+        }
+        self._trace: list[tuple] = []
+        self._reset_session()
+
+    # ---- public -------------------------------------------------------------------------------
+
+    def feed(self, sample) -> list[dict]:
+        """One telemetry sample (any kind of core/telemetry.py); the events it released."""
+        item = self._convert(sample)
+        if item is None:
+            return []
+        events: list[dict] = []
+        t_s = item[0]
+        if self._newest_s is not None and t_s < self._newest_s - _REBOOT_BACK_S:
+            events += self.flush()
+            self._reset_session()
+        if self._newest_s is None or t_s > self._newest_s:
+            self._newest_s = t_s
+        self._seq += 1
+        heapq.heappush(self._heap, (t_s, _PRIORITY[item[1]], self._seq, item[1], item[2]))
+        release_s = self._newest_s - self.settings.reorder_window_s
+        heap = self._heap
+        while heap and heap[0][0] <= release_s:
+            t, _, _, kind, values = heapq.heappop(heap)
+            self._process(t, kind, values, events)
+        self._update_group(events)
+        return events
+
+    def feed_all(self, samples: Iterable) -> list[dict]:
+        """Every sample of an iterable, then `flush()`; all events."""
+        events: list[dict] = []
+        for sample in samples:
+            events += self.feed(sample)
+        return events + self.flush()
+
+    def flush(self) -> list[dict]:
+        """Process every sample still held for ordering (end of a log)."""
+        events: list[dict] = []
+        while self._heap:
+            t, _, _, kind, values = heapq.heappop(self._heap)
+            self._process(t, kind, values, events)
+        self._update_group(events)
+        return events
+
+    @property
+    def running(self) -> bool:
+        """True while the estimator is running (airborne, every required stream present)."""
+        return self._estimator is not None
+
+    @property
+    def estimator(self) -> RotorLossEstimator | None:
+        return self._estimator
+
+    def estimates(self) -> EstimateTrace:
+        """w_i and sigma_i over vehicle time, one row every `record_interval_s` while running."""
+        if not self._trace:
+            return EstimateTrace(np.zeros(0), np.zeros((0, 4)), np.zeros((0, 4)))
+        rows = np.array(self._trace)
+        return EstimateTrace(rows[:, 0], rows[:, 1:5], rows[:, 5:9])
+
+    # ---- conversion to the paper / model frame -------------------------------------------------
+
+    def _convert(self, sample):
+        """(t_vehicle_s, stream, values) in the model's frame and units, or None to ignore."""
+        if isinstance(sample, AttitudeSample):
+            phi, theta, psi = frames.euler_paper_from_ned(
+                sample.roll_rad, sample.pitch_rad, sample.yaw_rad
+            )
+            p, q, r = frames.rates_paper_from_frd(
+                sample.rollspeed_rad_s, sample.pitchspeed_rad_s, sample.yawspeed_rad_s
+            )
+            if self._turned:
+                phi, theta, psi = self._turn_euler(phi, theta, psi)
+                p, q = self._turn_xy(p, q)
+            return sample.t_vehicle_s, "attitude", (phi, theta, psi, p, q, r)
+        if isinstance(sample, ImuSample):
+            if self._imu_index is None:
+                self._imu_index = sample.imu_index  # follow the first IMU heard, not a mix
+            if sample.imu_index != self._imu_index:
+                return None
+            p, q, r = frames.rates_paper_from_frd(
+                sample.xgyro_rad_s, sample.ygyro_rad_s, sample.zgyro_rad_s
+            )
+            ax, ay, az = frames.rates_paper_from_frd(  # a body vector: same sign flips as rates
+                sample.xacc_m_s2, sample.yacc_m_s2, sample.zacc_m_s2
+            )
+            if self._turned:
+                p, q = self._turn_xy(p, q)
+                ax, ay = self._turn_xy(ax, ay)
+            return sample.t_vehicle_s, "imu", (p, q, r, ax, ay, az)
+        if isinstance(sample, PositionSample):
+            x, y, z = frames.paper_from_ned(sample.north_m, sample.east_m, sample.down_m)
+            vx, vy, vz = frames.paper_from_ned(sample.vn_m_s, sample.ve_m_s, sample.vd_m_s)
+            return sample.t_vehicle_s, "position", (x, y, z, vx, vy, vz)
+        if isinstance(sample, MotorOutputSample):
+            if sample.port != 0 or len(sample.pwm_us) < self._n_outputs:
+                return None
+            us0, scale, out = self._us0, self._us_scale, sample.pwm_us
+            return sample.t_vehicle_s, "pwm", tuple((out[i] - us0) * scale for i in self._outputs)
+        if isinstance(sample, VehicleStatusSample) and sample.t_vehicle_s is not None:
+            return sample.t_vehicle_s, "status", (sample.armed,)
+        return None
+
+    def _turn_xy(self, a, b):
+        """Body x, y components of a vector in the vehicle's frame -> the model's frame."""
+        c, s = self._cos, self._sin
+        return c * a + s * b, -s * a + c * b
+
+    def _turn_euler(self, phi, theta, psi):
+        """ZYX Euler angles of the vehicle body -> of the model body (turned by the offset)."""
+        cf, sf = math.cos(phi), math.sin(phi)
+        ct, st = math.cos(theta), math.sin(theta)
+        cp, sp = math.cos(psi), math.sin(psi)
+        c, s = self._cos, self._sin
+        # columns 0 and 1 of R = Rz(psi) Ry(theta) Rx(phi), times Rz(offset); column 2 unchanged
+        r00, r10, r20 = ct * cp, ct * sp, -st
+        r01, r11, r21 = sf * st * cp - cf * sp, sf * st * sp + cf * cp, sf * ct
+        n00, n10, n20 = c * r00 + s * r01, c * r10 + s * r11, c * r20 + s * r21
+        n21 = -s * r20 + c * r21
+        return math.atan2(n21, cf * ct), -math.asin(max(-1.0, min(1.0, n20))), math.atan2(n10, n00)
+
+    # ---- processing in vehicle-time order ------------------------------------------------------
+
+    def _reset_session(self) -> None:
+        self._heap: list = []
+        self._seq = 0
+        self._newest_s: float | None = None
+        self._start_s: float | None = None
+        self._streams = {name: _Stream() for name in self.ukf_tuning.required_streams}
+        self._latest: dict[str, tuple[float, tuple]] = {}
+        self._last_used: dict[str, float] = {}
+        self._estimator: RotorLossEstimator | None = None
+        self._group: dict[str, tuple] = {}  # measurements waiting for their same-time partners
+        self._group_t_s = 0.0
+        self._monitor = FaultMonitor(self.monitor_tuning)
+        self._armed: bool | None = None
+        self._low_since_s: float | None = None
+        self._imu_index: int | None = None
+        self._next_record_s = -math.inf
+
+    def _process(self, t_s: float, kind: str, values: tuple, events: list) -> None:
+        if self._start_s is None:
+            self._start_s = t_s
+        if kind == "status":
+            self._armed = values[0]
+        else:
+            self._heard(kind, t_s, events)
+            self._latest[kind] = (t_s, values)
+        self._check_streams(t_s, events)
+        if kind == "pwm" or kind == "status":
+            self._airborne_gate(t_s, events)
+        estimator = self._estimator
+        group = self._group
+        if group and (kind not in _MEASUREMENTS or kind in group or t_s > self._group_t_s + 1e-3):
+            self._update_group(events)  # not part of the pending same-time group
+        if estimator is None or kind == "status":
+            return
+        if kind == "pwm":
+            estimator.input_pwm(t_s, values)
+            return
+        last = self._last_used.get(kind)
+        if last is not None and t_s - last < self.settings.min_update_interval_s - 1e-6:
+            return
+        self._last_used[kind] = t_s
+        if not self._group:
+            self._group_t_s = t_s
+        self._group[kind] = values
+
+    def _update_group(self, events: list) -> None:
+        """The measurements pending at one vehicle time, as one stacked estimator update."""
+        group, self._group = self._group, {}
+        estimator = self._estimator
+        if estimator is None or not group:
+            return
+        position, attitude, imu = group.get("position"), group.get("attitude"), group.get("imu")
+        used = estimator.update_stacked(
+            self._group_t_s,
+            xyz_m=None if position is None else position[:3],
+            euler_rad=None if attitude is None else attitude[:3],
+            rates_rad_s=None if imu is None else imu[:3],
+            specific_force_m_s2=None if imu is None else imu[3:],
+        )
+        if used:
+            self._observe(estimator, events)
+
+    def _observe(self, estimator: RotorLossEstimator, events: list) -> None:
+        estimate = estimator.estimate()
+        for event in self._monitor.observe(estimate):
+            events.append(self._fault_event(event))
+        if estimate.t_s >= self._next_record_s:
+            self._next_record_s = estimate.t_s + self.settings.record_interval_s
+            self._trace.append((estimate.t_s, *estimate.loss, *estimate.loss_sigma))
+
+    def _fault_event(self, event) -> dict:
+        output = self.settings.motor_outputs[event.rotor - 1]
+        if isinstance(event, FaultDetected):
+            return {
+                "event": "fault_detected",
+                "rotor": event.rotor,
+                "motor_output": output,
+                "t_vehicle_s": event.t_vehicle_s,
+            }
+        return {
+            "event": "fault_identified",
+            "rotor": event.rotor,
+            "motor_output": output,
+            "w": event.w,
+            "sigma": event.sigma,
+            "t_vehicle_s": event.t_vehicle_s,
+        }
+
+    # ---- streams and the airborne gate ---------------------------------------------------------
+
+    def _heard(self, kind: str, t_s: float, events: list) -> None:
+        stream = self._streams.get(kind)
+        if stream is None:
+            return
+        if stream.last_s is None or t_s - stream.last_s > self._timeouts[kind]:
+            stream.run_since_s = t_s  # a gap broke the run
+        stream.last_s = t_s
+        if stream.missing and t_s - stream.run_since_s >= self.settings.restored_after_s:
+            stream.missing = False
+            events.append({"event": "stream_restored", "stream": kind, "t_vehicle_s": t_s})
+
+    def _check_streams(self, t_s: float, events: list) -> None:
+        for kind, stream in self._streams.items():
+            if stream.missing:
+                continue
+            since = self._start_s if stream.last_s is None else stream.last_s
+            if t_s - since > self._timeouts[kind]:
+                stream.missing = True
+                events.append({"event": "stream_missing", "stream": kind, "t_vehicle_s": t_s})
+                self._stop(t_s, f"{kind} stream missing", events)
+
+    def _airborne_gate(self, t_s: float, events: list) -> None:
+        pwm = self._latest.get("pwm")
+        mean_pwm = 0.0 if pwm is None else sum(pwm[1]) / 4.0
+        if self._estimator is not None:
+            if self._armed is False:
+                self._stop(t_s, "disarmed", events)
+            elif mean_pwm < self.settings.airborne_stop_fraction * self._hover_pwm:
+                if self._low_since_s is None:
+                    self._low_since_s = t_s
+                elif t_s - self._low_since_s >= self.settings.airborne_stop_hold_s:
+                    self._stop(t_s, "landed (rotor PWM far below hover)", events)
+            else:
+                self._low_since_s = None
+            return
+        if self._armed is False or any(s.missing for s in self._streams.values()):
+            return
+        if mean_pwm >= self.settings.airborne_start_fraction * self._hover_pwm:
+            self._start(t_s, events)
+
+    def _start(self, t_s: float, events: list) -> None:
+        """A new estimator from the latest measurements (they must all be recent)."""
+        latest = self._latest
+        for kind in ("pwm", "position", "attitude"):
+            if kind not in latest or t_s - latest[kind][0] > self._timeouts[kind]:
+                return
+        state = np.zeros(model.N_STATE)
+        state[0:6] = latest["position"][1]
+        state[6:12] = latest["attitude"][1]
+        if "imu" in latest and t_s - latest["imu"][0] <= self._timeouts["imu"]:
+            state[9:12] = latest["imu"][1][:3]
+        pwm = np.clip(latest["pwm"][1], 0.0, self.params.pwm_saturation)
+        state[model.IMOTOR :] = pwm
+        self._estimator = self._estimator_cls(self.params, self.ukf_tuning, state0=state, t0_s=t_s)
+        self._last_used = {}
+        self._low_since_s = None
+        events.append({"event": "fdd_started", "t_vehicle_s": t_s})
+
+    def _stop(self, t_s: float, reason: str, events: list) -> None:
+        if self._estimator is None:
+            return
+        self._estimator, self._group = None, {}
+        events.append({"event": "fdd_stopped", "reason": reason, "t_vehicle_s": t_s})
+
+
+def samples_only(timed: Iterator[tuple[float, object]]) -> Iterator[object]:
+    """The samples of replay's (t_log_s, sample) pairs."""
+    for _, sample in timed:
+        yield sample
