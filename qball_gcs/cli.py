@@ -13,6 +13,7 @@ from qball_gcs.commands import connect, plan
 from qball_gcs.config import ConfigError
 from qball_gcs.core.settling import PlanningError
 from qball_gcs.replay_cli import add_replay_command
+from qball_gcs.replay_fdd import fdd_pipeline_factory
 
 EXIT_OK, EXIT_USAGE, EXIT_INFEASIBLE = 0, 2, 3
 
@@ -39,7 +40,7 @@ def build_parser() -> argparse.ArgumentParser:
     commands.required = True
     plan.add_parser(commands)
     connect.add_parser(commands)
-    add_replay_command(commands)
+    add_replay_command(commands, pipeline_factory=fdd_pipeline_factory)
     return parser
 
 

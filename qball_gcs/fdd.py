@@ -6,8 +6,9 @@ raised, as JSON-able dicts like the live service's:
 
     fault_detected    {rotor, motor_output, t_vehicle_s}
     fault_identified  {rotor, motor_output, w, sigma, t_vehicle_s}
-    stream_missing    {stream, t_vehicle_s}       a required stream never came or stopped
-    stream_restored   {stream, t_vehicle_s}       ... and is back without gaps
+    stream_missing    {stream, t_vehicle_s[, late_s]}  a required stream never came, stopped,
+                                                   or is stamped `late_s` behind the others;
+                                                   once per stream until FDD runs again
     fdd_started       {t_vehicle_s}               estimator (re)initialised from measurements
     fdd_stopped       {reason, t_vehicle_s}       landed, disarmed, or a stream went missing
 
@@ -23,7 +24,10 @@ What the estimator expects and how the pipeline gives it that:
   vehicle-time order (an input before a measurement at the same time); `flush()` empties it.
 - Gaps: a required stream silent for longer than its timeout stops the estimator (predicting
   on a stale input diverges); it restarts from the measurements once every stream is back.
-  Vehicle time jumping back by more than a second is a reboot: everything starts afresh.
+  A stream whose own time jumps back by more than a second is a reboot: everything starts
+  afresh. A sample more than `max_lag_s` behind the newest of any stream is on a clock that
+  disagrees with the others (seen in old ArduCopter logs) and is dropped: its stream then
+  counts as missing, with the lag in the event.
 - On the ground the model (no ground contact) is wrong: the estimator runs only while the vehicle
   is airborne, judged from the commanded PWM against hover PWM (and the arming state, if sent).
 """
@@ -32,7 +36,7 @@ from __future__ import annotations
 
 import heapq
 import math
-from collections.abc import Iterable, Iterator
+from collections.abc import Iterable
 from dataclasses import dataclass
 
 import numpy as np
@@ -66,14 +70,17 @@ class EstimateTrace:
 
 
 class _Stream:
-    """When a required stream was last heard, since when without a gap, and if reported missing."""
+    """A required stream: last heard, since when without a gap, missing now, already reported,
+    and by how much its stamps lagged the other streams' when it was last dropped as late."""
 
-    __slots__ = ("last_s", "run_since_s", "missing")
+    __slots__ = ("last_s", "run_since_s", "missing", "reported", "late_s")
 
     def __init__(self):
         self.last_s: float | None = None
         self.run_since_s: float | None = None
         self.missing = False
+        self.reported = False
+        self.late_s: float | None = None
 
 
 class FaultPipeline:
@@ -110,6 +117,7 @@ class FaultPipeline:
             "imu": self.ukf_tuning.imu_timeout_s,
         }
         self._trace: list[tuple] = []
+        self._run_total_s = 0.0
         self._reset_session()
 
     # ---- public -------------------------------------------------------------------------------
@@ -121,9 +129,18 @@ class FaultPipeline:
             return []
         events: list[dict] = []
         t_s = item[0]
-        if self._newest_s is not None and t_s < self._newest_s - _REBOOT_BACK_S:
-            events += self.flush()
+        kind = item[1]
+        own_last = self._own_last.get(kind)
+        if own_last is not None and t_s < own_last - _REBOOT_BACK_S:
+            events += self.flush()  # a stream's own clock went back: the vehicle rebooted
+            self._stop(self._clock_s, "vehicle time went back (reboot)", events)
             self._reset_session()
+        elif self._newest_s is not None and t_s < self._newest_s - self.settings.max_lag_s:
+            stream = self._streams.get(kind)  # stamped on a clock that lags the others: unusable
+            if stream is not None:
+                stream.late_s = self._newest_s - t_s
+            return events
+        self._own_last[kind] = t_s
         if self._newest_s is None or t_s > self._newest_s:
             self._newest_s = t_s
         self._seq += 1
@@ -156,6 +173,12 @@ class FaultPipeline:
     def running(self) -> bool:
         """True while the estimator is running (airborne, every required stream present)."""
         return self._estimator is not None
+
+    @property
+    def time_running_s(self) -> float:
+        """Vehicle time the estimator has run for, over every run so far [s]."""
+        current = 0.0 if self._run_start_s is None else self._clock_s - self._run_start_s
+        return self._run_total_s + current
 
     @property
     def estimator(self) -> RotorLossEstimator | None:
@@ -235,11 +258,14 @@ class FaultPipeline:
         self._heap: list = []
         self._seq = 0
         self._newest_s: float | None = None
+        self._own_last: dict[str, float] = {}
         self._start_s: float | None = None
         self._streams = {name: _Stream() for name in self.ukf_tuning.required_streams}
         self._latest: dict[str, tuple[float, tuple]] = {}
         self._last_used: dict[str, float] = {}
         self._estimator: RotorLossEstimator | None = None
+        self._run_start_s: float | None = None
+        self._clock_s = 0.0
         self._group: dict[str, tuple] = {}  # measurements waiting for their same-time partners
         self._group_t_s = 0.0
         self._monitor = FaultMonitor(self.monitor_tuning)
@@ -251,6 +277,7 @@ class FaultPipeline:
     def _process(self, t_s: float, kind: str, values: tuple, events: list) -> None:
         if self._start_s is None:
             self._start_s = t_s
+        self._clock_s = t_s
         if kind == "status":
             self._armed = values[0]
         else:
@@ -330,16 +357,21 @@ class FaultPipeline:
         stream.last_s = t_s
         if stream.missing and t_s - stream.run_since_s >= self.settings.restored_after_s:
             stream.missing = False
-            events.append({"event": "stream_restored", "stream": kind, "t_vehicle_s": t_s})
 
     def _check_streams(self, t_s: float, events: list) -> None:
+        """Mark streams silent past their timeout; report each once until FDD runs again."""
         for kind, stream in self._streams.items():
             if stream.missing:
                 continue
             since = self._start_s if stream.last_s is None else stream.last_s
             if t_s - since > self._timeouts[kind]:
                 stream.missing = True
-                events.append({"event": "stream_missing", "stream": kind, "t_vehicle_s": t_s})
+                if not stream.reported:
+                    stream.reported = True
+                    event = {"event": "stream_missing", "stream": kind, "t_vehicle_s": t_s}
+                    if stream.late_s is not None:
+                        event["late_s"] = round(stream.late_s, 3)
+                    events.append(event)
                 self._stop(t_s, f"{kind} stream missing", events)
 
     def _airborne_gate(self, t_s: float, events: list) -> None:
@@ -377,16 +409,15 @@ class FaultPipeline:
         self._estimator = self._estimator_cls(self.params, self.ukf_tuning, state0=state, t0_s=t_s)
         self._last_used = {}
         self._low_since_s = None
+        self._run_start_s = t_s
+        for stream in self._streams.values():
+            stream.reported = False
         events.append({"event": "fdd_started", "t_vehicle_s": t_s})
 
     def _stop(self, t_s: float, reason: str, events: list) -> None:
         if self._estimator is None:
             return
         self._estimator, self._group = None, {}
+        self._run_total_s += t_s - self._run_start_s
+        self._run_start_s = None
         events.append({"event": "fdd_stopped", "reason": reason, "t_vehicle_s": t_s})
-
-
-def samples_only(timed: Iterator[tuple[float, object]]) -> Iterator[object]:
-    """The samples of replay's (t_log_s, sample) pairs."""
-    for _, sample in timed:
-        yield sample

@@ -36,6 +36,9 @@ class FddSettings(BaseModel):
     reorder_window_s: float = Field(
         0.05, ge=0, description="samples are held this long to put streams in vehicle-time order"
     )
+    max_lag_s: float = Field(
+        0.5, gt=0, description="a sample this far behind the newest is on a disagreeing clock"
+    )
     min_update_interval_s: float = Field(
         0.01, ge=0, description="per measurement stream: closer samples are skipped (IMU at 200 Hz)"
     )

@@ -3,7 +3,7 @@
 Exit 0 with a summary; 2 with one line on stderr for anything the user can fix (missing path,
 directory, empty file, not a log, bad config, unwritable output). `--json` prints one object with
 stable keys: file, format, messages, bad_packets, duration_s, autopilot, vehicle_type, system_id,
-streams, skipped, timestamps, window, missing, events.
+streams, skipped, timestamps, window, missing, fdd (ran, time_running_s, note), events.
 """
 
 from __future__ import annotations
@@ -20,8 +20,10 @@ from qball_gcs.io.logfile import LogError
 from qball_gcs.io.telemetry_csv import write_csv
 from qball_gcs.io.telemetry_plot import plot_telemetry
 from qball_gcs.replay import Pipeline, iter_telemetry, open_log, summarise
+from qball_gcs.replay_fdd import NO_PARAMETERS
 
 EXIT_OK, EXIT_USAGE = 0, 2
+_EVENTS_SHOWN = 25
 PipelineFactory = Callable[[VehicleConfig | None], Pipeline | None]
 
 
@@ -92,8 +94,9 @@ def run_replay(args: argparse.Namespace, pipeline_factory: PipelineFactory | Non
             progress=progress,
         )
         progress.close()
+        summary["fdd"] = pipeline.report(summary["missing"]) if pipeline else _fdd_not_run(config)
         if args.csv or args.plot:
-            _export(args)
+            _export(args, pipeline)
     except (LogError, ConfigError) as exc:
         progress.close()
         print(f"qball-gcs replay: error: {exc}", file=sys.stderr)
@@ -106,13 +109,26 @@ def run_replay(args: argparse.Namespace, pipeline_factory: PipelineFactory | Non
     return EXIT_OK
 
 
-def _export(args: argparse.Namespace) -> None:
+def _fdd_not_run(config) -> dict:
+    note = NO_PARAMETERS if config is None else "not run: no fault pipeline in this command"
+    return {"ran": False, "time_running_s": 0.0, "note": note}
+
+
+def _export(args: argparse.Namespace, pipeline) -> None:
     log = open_log(args.file)
     samples = list(iter_telemetry(log, args.from_s, args.to_s))
+    trace = getattr(pipeline, "trace", None)
+    estimates = None
+    if trace is not None and len(trace.t_vehicle_s):
+        # estimates are on the vehicle clock; the plot and the CSV are on the log's
+        t_log_s = trace.t_vehicle_s + (pipeline.log_minus_vehicle_s or 0.0)
+        estimates = (t_log_s, trace.w, trace.sigma)
     if args.csv:
-        write_csv(samples, args.csv, log.t0_s)
+        write_csv(samples, args.csv, log.t0_s, estimates=estimates)
     if args.plot:
-        plot_telemetry(samples, args.plot, log.t0_s, title=Path(args.file).name)
+        plot_telemetry(
+            samples, args.plot, log.t0_s, title=Path(args.file).name, estimates=estimates
+        )
 
 
 def format_summary(summary: dict) -> str:
@@ -135,7 +151,10 @@ def format_summary(summary: dict) -> str:
         f"timestamps  {stamps + ' (replaced)' if stamps else 'all trusted'}",
         f"streams     {top}{more}",
         f"missing     {', '.join(summary['missing']) or 'nothing'}",
+        f"fdd         {summary['fdd']['note']}",
         f"events      {len(events)}",
     ]
-    lines += [f"  {json.dumps(event)}" for event in events]
+    lines += [f"  {json.dumps(event)}" for event in events[:_EVENTS_SHOWN]]
+    if len(events) > _EVENTS_SHOWN:
+        lines.append(f"  ... {len(events) - _EVENTS_SHOWN} more (--json lists them all)")
     return "\n".join(lines)

@@ -39,16 +39,33 @@ def _row(t_rel_s: float, sample: TelemetrySample) -> dict:
     return row
 
 
-def write_csv(samples: Iterable[tuple[float, TelemetrySample]], path: Path, t0_s: float) -> int:
-    """Write the samples (t_log_s, sample) to path; returns the number of rows."""
+ESTIMATE_COLUMNS = [f"w{i}" for i in range(1, 5)] + [f"w{i}_sigma" for i in range(1, 5)]
+
+
+def write_csv(
+    samples: Iterable[tuple[float, TelemetrySample]], path: Path, t0_s: float, estimates=None
+) -> int:
+    """Write the samples (t_log_s, sample) to path; returns the number of rows.
+
+    estimates: optional (t_log_s (n,), w (n, 4), sigma (n, 4)) from fault diagnosis, written as
+    rows of kind `estimate` (columns w1..w4, w1_sigma..w4_sigma), merged in time order.
+    """
     samples = list(samples)
     max_outputs = max(
         (len(s.pwm_us) for _, s in samples if isinstance(s, MotorOutputSample)), default=0
     )
     header = ["t_log_s", "kind", "t_vehicle_s", *_field_columns(max_outputs)]
+    rows = [(t_log_s, 0, _row(t_log_s - t0_s, sample)) for t_log_s, sample in samples]
+    if estimates is not None:
+        header += ESTIMATE_COLUMNS
+        for t_log_s, w, sigma in zip(*estimates, strict=True):
+            row = {"t_log_s": f"{t_log_s - t0_s:.6f}", "kind": "estimate"}
+            row.update(zip(ESTIMATE_COLUMNS, [*w.tolist(), *sigma.tolist()], strict=True))
+            rows.append((float(t_log_s), 1, row))
+        rows.sort(key=lambda item: (item[0], item[1]))
     with Path(path).open("w", newline="") as handle:
         writer = csv.DictWriter(handle, fieldnames=header, restval="")
         writer.writeheader()
-        for t_log_s, sample in samples:
-            writer.writerow(_row(t_log_s - t0_s, sample))
-    return len(samples)
+        for _, _, row in rows:
+            writer.writerow(row)
+    return len(rows)

@@ -21,9 +21,14 @@ _MAX_OUTPUTS_DRAWN = 8
 
 
 def plot_telemetry(
-    samples: Iterable[tuple[float, TelemetrySample]], path: Path, t0_s: float, title: str = ""
+    samples: Iterable[tuple[float, TelemetrySample]],
+    path: Path,
+    t0_s: float,
+    title: str = "",
+    estimates=None,
 ) -> None:
-    """Three panels sharing the time axis [s since the log's first record]."""
+    """Three panels sharing the time axis [s since the log's first record], and a fourth with
+    the rotor loss estimates w_i when `estimates` = (t_log_s (n,), w (n, 4), sigma (n, 4))."""
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
 
@@ -39,16 +44,35 @@ def plot_telemetry(
         elif isinstance(sample, MotorOutputSample) and sample.port == 0:
             motors.append((t, sample.pwm_us[:_MAX_OUTPUTS_DRAWN]))
 
-    figure = Figure(figsize=(10, 8), constrained_layout=True)
+    panels = 3 if estimates is None else 4
+    figure = Figure(figsize=(10, 8 + 2 * (panels - 3)), constrained_layout=True)
     FigureCanvasAgg(figure)
-    ax_pos, ax_att, ax_pwm = figure.subplots(3, 1, sharex=True)
+    axes = figure.subplots(panels, 1, sharex=True)
+    ax_pos, ax_att, ax_pwm = axes[:3]
     _lines(ax_pos, position, ["north", "east", "down"], "position NED [m]")
     _lines(ax_att, attitude, ["roll", "pitch", "yaw"], "attitude [deg]")
     count = max((len(p) for _, p in motors), default=0)
     used = [i for i in range(count) if any(i < len(p) and p[i] for _, p in motors)]
     rows = [(t, *(p[i] if i < len(p) else math.nan for i in used)) for t, p in motors]
     _lines(ax_pwm, rows, [f"out {i + 1}" for i in used], "motor outputs [us]")
-    ax_pwm.set_xlabel("time since log start [s]")
+    if estimates is not None:
+        t_log_s, w, sigma = estimates
+        ax_w = axes[3]
+        for i in range(4):
+            t_rel = t_log_s - t0_s
+            line = ax_w.plot(t_rel, w[:, i], label=f"w{i + 1}", linewidth=0.8)[0]
+            ax_w.fill_between(
+                t_rel,
+                w[:, i] - sigma[:, i],
+                w[:, i] + sigma[:, i],
+                color=line.get_color(),
+                alpha=0.15,
+            )
+        ax_w.set_ylabel("rotor loss w_i (model rotors)")
+        ax_w.set_ylim(-0.05, 1.05)
+        ax_w.grid(True, alpha=0.3)
+        ax_w.legend(loc="upper right", fontsize="small")
+    axes[-1].set_xlabel("time since log start [s]")
     if title:
         figure.suptitle(title)
     figure.savefig(Path(path), dpi=100)
