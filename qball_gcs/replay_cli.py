@@ -94,7 +94,7 @@ def run_replay(args: argparse.Namespace, pipeline_factory: PipelineFactory | Non
             progress=progress,
         )
         progress.close()
-        summary["fdd"] = pipeline.report(summary["missing"]) if pipeline else _fdd_not_run(config)
+        summary["fdd"] = _fdd_report(pipeline, config, summary["missing"])
         if args.csv or args.plot:
             _export(args, pipeline)
     except (LogError, ConfigError) as exc:
@@ -109,9 +109,15 @@ def run_replay(args: argparse.Namespace, pipeline_factory: PipelineFactory | Non
     return EXIT_OK
 
 
-def _fdd_not_run(config) -> dict:
-    note = NO_PARAMETERS if config is None else "not run: no fault pipeline in this command"
-    return {"ran": False, "time_running_s": 0.0, "note": note}
+def _fdd_report(pipeline, config, missing: list[str]) -> dict:
+    """The summary's `fdd` entry: {ran, time_running_s, note}."""
+    if pipeline is None:
+        note = NO_PARAMETERS if config is None else "not run: no fault pipeline in this command"
+        return {"ran": False, "time_running_s": 0.0, "note": note}
+    report = getattr(pipeline, "report", None)
+    if report is None:  # a pipeline that keeps no account of its own
+        return {"ran": True, "time_running_s": None, "note": "ran"}
+    return report(missing)
 
 
 def _export(args: argparse.Namespace, pipeline) -> None:

@@ -31,6 +31,7 @@ SCHEMA = {
     "timestamps",
     "window",
     "missing",
+    "fdd",
     "events",
 }
 # What the shared README says about each log (vehicle, and what FDD will miss).
