@@ -1,0 +1,133 @@
+"""`qball-sitl`: run a simulated Qball-X4 that MAVLink ground stations and companions can fly.
+
+By default it sends to udp 127.0.0.1:14550 (ground station) and 127.0.0.1:14540 (offboard API)
+and answers whoever talks back, as PX4 SITL does. `--out` replaces the defaults; an
+`udpin:HOST:PORT` URL makes it listen instead (it answers the last peer heard).
+"""
+
+from __future__ import annotations
+
+import argparse
+import signal
+import sys
+import threading
+
+from qball_gcs.config import ConfigError, load_vehicle_config
+from sitl.events import EventLog
+from sitl.faults import FaultSchedule, FaultSpecError, parse_fault
+from sitl.link import LinkUrlError, SigningKeyError, UdpLink, load_signing_key, parse_link_url
+from sitl.modes import Style
+from sitl.server import SitlOptions, SitlServer
+
+DEFAULT_OUTS = ("udpout:127.0.0.1:14550", "udpout:127.0.0.1:14540")
+
+
+class UsageError(Exception):
+    """Something the user asked for that cannot be done; one line for stderr."""
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="qball-sitl",
+        description="Simulated Qball-X4 speaking MAVLink like PX4 or ArduPilot.",
+        epilog="Faults: ROTOR:W@T_S, e.g. 2:0.4@31.5 (rotor 2 loses 40 %% at 31.5 s simulated). "
+        "Over MAVLink: MAV_CMD_INJECT_FAILURE unit 101 (needs SYS_FAILURE_EN=1), type 1 off, "
+        "0 ok, 5 partial with param4 = loss w; or parameters SIM_ENGINE_FAIL (rotor bitmask) "
+        "and SIM_ENGINE_MUL (thrust multiplier).",
+    )
+    parser.add_argument("--config", default="qball_x4", help="vehicle preset or TOML file")
+    parser.add_argument("--style", choices=[s.value for s in Style], default=Style.PX4.value)
+    parser.add_argument("--speedup", type=float, default=1.0, help="simulated s per wall s")
+    parser.add_argument(
+        "--out", action="append", metavar="URL", help="udpout:HOST:PORT or udpin:HOST:PORT"
+    )
+    parser.add_argument("--fault", action="append", default=[], metavar="ROTOR:W@T_S")
+    parser.add_argument("--seed", type=int, default=0, help="sensor noise seed")
+    parser.add_argument("--physics-hz", type=float, default=1000.0)
+    parser.add_argument("--sysid", type=int, default=1, help="MAVLink system id")
+    parser.add_argument("--signing-key", metavar="HEX|FILE", help="require MAVLink 2 signing")
+    parser.add_argument("--json-events", action="store_true", help="JSON lines on stdout")
+    return parser
+
+
+def _check(args) -> None:
+    if not (args.speedup > 0 and args.speedup <= 1000):
+        raise UsageError(f"--speedup {args.speedup}: must be in (0, 1000]")
+    if not 1 <= args.sysid <= 255:
+        raise UsageError(f"--sysid {args.sysid}: must be 1..255")
+    if not 100 <= args.physics_hz <= 20000:
+        raise UsageError(f"--physics-hz {args.physics_hz}: must be in 100..20000")
+
+
+def _open_links(urls, sysid: int, key: bytes | None) -> list[UdpLink]:
+    links = []
+    try:
+        for index, url in enumerate(urls):
+            links.append(UdpLink(url, sysid, 1, key, link_id=index))
+    except OSError as exc:
+        for link in links:
+            link.close()
+        raise UsageError(f"{urls[len(links)]}: cannot open: {exc.strerror or exc}") from None
+    return links
+
+
+def make_server(args, events: EventLog) -> SitlServer:
+    """Everything the command line asks for, validated, as a ready-to-run server."""
+    from sitl.simulation import Simulation
+
+    _check(args)
+    try:
+        vehicle = load_vehicle_config(args.config).vehicle
+        faults = FaultSchedule([parse_fault(text) for text in args.fault])
+        urls = [parse_link_url(text) for text in (args.out or DEFAULT_OUTS)]
+        key = load_signing_key(args.signing_key) if args.signing_key else None
+    except (ConfigError, FaultSpecError, LinkUrlError, SigningKeyError) as exc:
+        raise UsageError(str(exc)) from None
+    links = _open_links(urls, args.sysid, key)
+    sim = Simulation(vehicle, physics_hz=args.physics_hz, seed=args.seed)
+    options = SitlOptions(Style(args.style), args.speedup, args.physics_hz, args.sysid)
+    return SitlServer(sim, vehicle, links, options, events, faults)
+
+
+def _describe(server: SitlServer) -> list[dict]:
+    return [
+        {"url": str(link.url), "local_port": link.local_address[1], "signed": link.signed}
+        for link in server.links
+    ]
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    events = EventLog.to_stdout() if args.json_events else EventLog()
+    try:
+        server = make_server(args, events)
+    except UsageError as exc:
+        print(f"qball-sitl: {exc}", file=sys.stderr)
+        return 2
+    stop = threading.Event()
+
+    def request_stop(_signum, _frame):
+        stop.set()
+
+    signal.signal(signal.SIGINT, request_stop)
+    signal.signal(signal.SIGTERM, request_stop)
+    links = _describe(server)
+    events.emit("started", 0.0, style=args.style, speedup=args.speedup, links=links)
+    where = ", ".join(f"{item['url']} (from port {item['local_port']})" for item in links)
+    print(f"qball-sitl: {args.style} style, speed-up {args.speedup:g}x, {where}", file=sys.stderr)
+    try:
+        stats = server.run(stop)
+    finally:
+        server.close()
+    events.emit("stopped", server.sim.t_s, **stats.as_dict())
+    print(
+        f"qball-sitl: stopped at t={server.sim.t_s:.3f} s; messages {stats.received}, "
+        f"malformed {stats.malformed}, unknown {stats.unknown}, "
+        f"unsigned rejected {stats.unsigned_rejected}",
+        file=sys.stderr,
+    )
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

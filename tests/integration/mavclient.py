@@ -1,0 +1,75 @@
+"""A minimal pymavlink ground station on a loopback UDP socket, for driving the SITL in tests."""
+
+from __future__ import annotations
+
+import socket
+import time
+
+from pymavlink.dialects.v20 import ardupilotmega as mavlink
+
+
+class MavClient:
+    """Listens on 127.0.0.1:<port> (the SITL sends there) and replies to whoever sent to it."""
+
+    def __init__(self, signing_key: bytes | None = None, system_id: int = 255):
+        self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        self.sock.bind(("127.0.0.1", 0))
+        self.sock.settimeout(0.05)
+        self.port = self.sock.getsockname()[1]
+        self.peer = None
+        self.mav = mavlink.MAVLink(self, srcSystem=system_id, srcComponent=190)
+        self.mav.robust_parsing = True
+        if signing_key is not None:
+            self.mav.signing.secret_key = signing_key
+            self.mav.signing.sign_outgoing = True
+            self.mav.signing.timestamp = int((time.time() - 1420070400) * 100_000)
+        self.received: list = []
+
+    def write(self, frame: bytes) -> None:
+        self.sock.sendto(frame, self.peer)
+
+    def send(self, message) -> None:
+        self.mav.send(message)
+
+    def send_raw(self, data: bytes) -> None:
+        self.sock.sendto(data, self.peer)
+
+    def poll(self, duration_s: float = 0.0) -> list:
+        out = []
+        deadline = time.monotonic() + duration_s
+        while True:
+            try:
+                data, source = self.sock.recvfrom(65535)
+            except TimeoutError:
+                if time.monotonic() >= deadline:
+                    break
+                continue
+            self.peer = source
+            for message in self.mav.parse_buffer(data) or []:
+                if not isinstance(message, mavlink.MAVLink_bad_data):
+                    out.append(message)
+            if time.monotonic() >= deadline:
+                break
+        self.received.extend(out)
+        return out
+
+    def wait_for(self, kind: str, condition=lambda m: True, timeout_s: float = 10.0):
+        deadline = time.monotonic() + timeout_s
+        while time.monotonic() < deadline:
+            for message in self.poll(0.02):
+                if message.get_type() == kind and condition(message):
+                    return message
+        raise TimeoutError(f"no {kind} matching within {timeout_s} s")
+
+    def connect(self, timeout_s: float = 10.0):
+        heartbeat = self.wait_for("HEARTBEAT", timeout_s=timeout_s)
+        self.send(mavlink.MAVLink_heartbeat_message(6, 8, 0, 0, 0, 3))
+        return heartbeat
+
+    def command(self, command: int, *params: float, timeout_s: float = 2.0):
+        p = list(params) + [0.0] * (7 - len(params))
+        self.send(mavlink.MAVLink_command_long_message(1, 1, command, 0, *p))
+        return self.wait_for("COMMAND_ACK", lambda m: m.command == command, timeout_s)
+
+    def close(self) -> None:
+        self.sock.close()
