@@ -13,7 +13,7 @@ from dataclasses import dataclass
 
 from qball_gcs.core.params import VehicleParams
 from sitl.events import EventLog
-from sitl.faults import N_ROTORS, FaultSchedule
+from sitl.faults import N_ROTORS
 from sitl.modes import FlightMode, Style, decode_set_mode_command, mode_name, supports
 from sitl.params import ParamTable
 from sitl.setpoints import AttitudeTarget, PositionTarget
@@ -57,7 +57,6 @@ class Autopilot:
         style: Style,
         params: ParamTable,
         events: EventLog,
-        faults: FaultSchedule | None = None,
     ):
         self.sim, self.vehicle, self.style, self.params, self.events = (
             sim,
@@ -66,7 +65,6 @@ class Autopilot:
             params,
             events,
         )
-        self.faults = faults or FaultSchedule()
         self.mode = FlightMode.MANUAL
         self.statustexts: deque[tuple[int, str]] = deque(maxlen=32)
         self.readings = Readings((0.0, 0.0, 0.0), (0.0, 0.0, 0.0), (0.0, 0.0, 0.0))
@@ -76,8 +74,7 @@ class Autopilot:
         self._last_setpoint_t_s = -math.inf
         self._target: PositionTarget | None = None
         self._attitude: AttitudeTarget | None = None
-        self._virtual_pos: list[float] | None = None
-        self._virtual_vel: list[float] | None = None
+        self._accel_vel: list[float] | None = None  # integrated for acceleration-only targets
         self._takeoff_down_m: float | None = None
         self._failsafe_hold_since_s: float | None = None
         self._landed_since_s: float | None = None
@@ -208,12 +205,11 @@ class Autopilot:
             self._takeoff_down_m = None
         self._last_setpoint_t_s = self.t_s
         self._target, self._attitude = target, None
-        if target.position_ned_m is None:
-            if self._virtual_pos is None:
-                self._virtual_pos = list(self.readings.position_ned_m)
-            self._virtual_vel = list(target.velocity_ned_m_s or self.readings.velocity_ned_m_s)
-        else:
-            self._virtual_pos = self._virtual_vel = None
+        only_accel = target.position_ned_m is None and target.velocity_ned_m_s is None
+        if not only_accel:
+            self._accel_vel = None
+        elif self._accel_vel is None:
+            self._accel_vel = list(self.readings.velocity_ned_m_s)
         if self.mode is FlightMode.OFFBOARD and self._armed:
             self._apply_target(0.0)
 
@@ -222,7 +218,7 @@ class Autopilot:
             return
         self._last_setpoint_t_s = self.t_s
         self._attitude, self._target = target, None
-        self._virtual_pos = self._virtual_vel = None
+        self._accel_vel = None
         if self.mode is FlightMode.OFFBOARD and self._armed:
             self._apply_attitude()
 
@@ -230,32 +226,24 @@ class Autopilot:
         return self.t_s - self._last_setpoint_t_s <= self.params.get("COM_OF_LOSS_T")
 
     def _apply_target(self, dt_s: float) -> None:
+        """Hand the current target to the simulation (dt_s > 0: a tick, for moving targets)."""
         target = self._target
         if target is None:
             self.sim.command_hold()
-            return
-        if target.position_ned_m is not None:
+        elif target.position_ned_m is not None:
             self.sim.command_position(
                 target.position_ned_m,
                 target.velocity_ned_m_s,
                 target.accel_ned_m_s2,
                 target.yaw_rad,
             )
-            return
-        # Velocity or acceleration only: integrate a moving position target.
-        accel = target.accel_ned_m_s2 or (0.0, 0.0, 0.0)
-        if target.velocity_ned_m_s is not None:
-            self._virtual_vel = list(target.velocity_ned_m_s)
-        for axis in range(3):
-            self._virtual_pos[axis] += self._virtual_vel[axis] * dt_s + 0.5 * accel[axis] * dt_s**2
-            if target.velocity_ned_m_s is None:
-                self._virtual_vel[axis] += accel[axis] * dt_s
-        self.sim.command_position(
-            tuple(self._virtual_pos),
-            tuple(self._virtual_vel),
-            target.accel_ned_m_s2,
-            target.yaw_rad,
-        )
+        elif target.velocity_ned_m_s is not None:
+            if dt_s == 0.0:  # the simulation moves its own setpoint with the velocity
+                self.sim.command_velocity(target.velocity_ned_m_s, target.yaw_rad)
+        else:  # acceleration only: integrate it into a velocity
+            for axis in range(3):
+                self._accel_vel[axis] += target.accel_ned_m_s2[axis] * dt_s
+            self.sim.command_velocity(tuple(self._accel_vel), target.yaw_rad)
 
     def _apply_attitude(self) -> None:
         target = self._attitude
@@ -316,7 +304,10 @@ class Autopilot:
     # ----- faults ------------------------------------------------------------------------
     def apply_fault(self, rotor: int, w: float, source: str) -> None:
         self.sim.set_rotor_loss(rotor, w)
-        self.events.emit("fault_injected", self.t_s, rotor=rotor, w=w, source=source)
+        self._report_fault(rotor, w, self.t_s, source)
+
+    def _report_fault(self, rotor: int, w: float, t_s: float, source: str) -> None:
+        self.events.emit("fault_injected", t_s, rotor=rotor, w=w, source=source)
         self.say(SEVERITY_CRITICAL, f"Rotor {rotor} loss of effectiveness {w * 100:.0f} %")
 
     def _on_param(self, name: str, value: float) -> None:
@@ -339,8 +330,8 @@ class Autopilot:
         if not self.home_set:
             self.home_ned_m, self.home_set = readings.position_ned_m, True
         t_s = self.t_s
-        for fault in self.faults.due(t_s):
-            self.apply_fault(fault.rotor, fault.w, "schedule")
+        for fault in self.sim.take_applied_faults():  # the schedule, applied at its exact step
+            self._report_fault(fault.rotor, fault.w, fault.t_s, "schedule")
         if self._armed and not self.sim.armed:
             self._set_armed(False, "landed" if self.mode is FlightMode.LAND else "simulation")
         if not self._armed:
@@ -382,7 +373,7 @@ class Autopilot:
                 return
         if self._attitude is not None:
             self._apply_attitude()
-        elif self._target is not None and self._target.position_ned_m is None:
+        elif self._accel_vel is not None:
             self._apply_target(dt_s)
 
     def _failsafe(self, reason: str, mode: FlightMode, text: str) -> None:

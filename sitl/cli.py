@@ -14,7 +14,7 @@ import threading
 
 from qball_gcs.config import ConfigError, load_vehicle_config
 from sitl.events import EventLog
-from sitl.faults import FaultSchedule, FaultSpecError, parse_fault
+from sitl.faults import FaultSchedule, FaultSpecError
 from sitl.link import LinkUrlError, SigningKeyError, UdpLink, load_signing_key, parse_link_url
 from sitl.modes import Style
 from sitl.server import SitlOptions, SitlServer
@@ -78,11 +78,13 @@ def make_server(args, events: EventLog) -> SitlServer:
     _check(args)
     try:
         vehicle = load_vehicle_config(args.config).vehicle
-        faults = FaultSchedule([parse_fault(text) for text in args.fault])
+        faults = FaultSchedule.parse(args.fault)
         urls = [parse_link_url(text) for text in (args.out or DEFAULT_OUTS)]
         key = load_signing_key(args.signing_key) if args.signing_key else None
     except (ConfigError, FaultSpecError, LinkUrlError, SigningKeyError) as exc:
         raise UsageError(str(exc)) from None
+    # Load (or compile) the plant's numba kernel now, so heartbeats never stall behind it.
+    Simulation(vehicle, physics_hz=args.physics_hz).advance(1.0 / args.physics_hz)
     links = _open_links(urls, args.sysid, key)
     sim = Simulation(vehicle, physics_hz=args.physics_hz, seed=args.seed)
     options = SitlOptions(Style(args.style), args.speedup, args.physics_hz, args.sysid)

@@ -51,7 +51,9 @@ class SitlServer:
         self.events = events or EventLog()
         self.params = ParamTable(options.style)
         self.params.set("SIM_SPEEDUP", options.speedup, force=True)
-        self.autopilot = Autopilot(sim, vehicle, options.style, self.params, self.events, faults)
+        if faults is not None:
+            sim.schedule_faults(faults)
+        self.autopilot = Autopilot(sim, vehicle, options.style, self.params, self.events)
         self.endpoint = Endpoint(links, self.autopilot, self.params, options.system_id)
         self.links = links
         self._step_s = 1.0 / options.physics_hz
@@ -72,10 +74,9 @@ class SitlServer:
         self.endpoint.send_due(readings)
 
     def _next_event_s(self) -> float:
+        """Scheduled faults need no stop here: the simulation applies them at their step."""
         t = self.sim.t_s
-        due = min(
-            self.endpoint.schedule.next_due_s(), self.autopilot.faults.next_t_s(), t + MAX_CHUNK_S
-        )
+        due = min(self.endpoint.schedule.next_due_s(), t + MAX_CHUNK_S)
         steps = max(1, math.ceil((due - t) / self._step_s - 1e-6))
         return t + steps * self._step_s
 
