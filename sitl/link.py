@@ -68,6 +68,8 @@ class LinkStats:
         self.malformed += other.malformed
         self.unknown += other.unknown
         self.unsigned_rejected += other.unsigned_rejected
+        for reason, count in other.by_reason.items():
+            self.by_reason[reason] = self.by_reason.get(reason, 0) + count
 
     def as_dict(self) -> dict:
         return {

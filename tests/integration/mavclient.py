@@ -73,3 +73,48 @@ class MavClient:
 
     def close(self) -> None:
         self.sock.close()
+
+
+POSITION_ONLY_MASK = 0x0DF8  # ignore velocity, acceleration, yaw rate (ArduPilot's usual)
+
+
+class SetpointStreamer:
+    """Sends a position setpoint every `period_s` of wall time from a thread, like a companion.
+
+    `last_sent_sim_s` records the vehicle's simulated time at the last send (white box)."""
+
+    def __init__(self, client: MavClient, server, position_ned_m, period_s: float = 0.04):
+        import threading
+
+        self.client, self.server = client, server
+        self.position_ned_m = position_ned_m
+        self.period_s = period_s
+        self.last_sent_sim_s = None
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._run, daemon=True)
+
+    def _send(self) -> None:
+        n, e, d = self.position_ned_m
+        self.client.send(
+            mavlink.MAVLink_set_position_target_local_ned_message(
+                0, 1, 1, 1, POSITION_ONLY_MASK, n, e, d, 0, 0, 0, 0, 0, 0, 0, 0
+            )
+        )
+        self.last_sent_sim_s = self.server.sim.t_s
+
+    def _run(self) -> None:
+        while not self._stop.is_set():
+            self._send()
+            self._stop.wait(self.period_s)
+
+    def __enter__(self):
+        self._send()
+        self._thread.start()
+        return self
+
+    def stop(self) -> None:
+        self._stop.set()
+        self._thread.join(timeout=5)
+
+    def __exit__(self, *exc):
+        self.stop()
