@@ -13,6 +13,7 @@ class MavClient:
 
     def __init__(self, signing_key: bytes | None = None, system_id: int = 255):
         self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        self.sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 4 << 20)  # fast streams
         self.sock.bind(("127.0.0.1", 0))
         self.sock.settimeout(0.05)
         self.port = self.sock.getsockname()[1]
@@ -24,6 +25,7 @@ class MavClient:
             self.mav.signing.sign_outgoing = True
             self.mav.signing.timestamp = int((time.time() - 1420070400) * 100_000)
         self.received: list = []
+        self._pending: list = []
 
     def write(self, frame: bytes) -> None:
         self.sock.sendto(frame, self.peer)
@@ -54,22 +56,32 @@ class MavClient:
         return out
 
     def wait_for(self, kind: str, condition=lambda m: True, timeout_s: float = 10.0):
+        """The first matching message after those already examined by earlier waits."""
         deadline = time.monotonic() + timeout_s
-        while time.monotonic() < deadline:
-            for message in self.poll(0.02):
+        while True:
+            while self._pending:
+                message = self._pending.pop(0)
                 if message.get_type() == kind and condition(message):
                     return message
-        raise TimeoutError(f"no {kind} matching within {timeout_s} s")
+            if time.monotonic() >= deadline:
+                raise TimeoutError(f"no {kind} matching within {timeout_s} s")
+            self._pending.extend(self.poll(0.02))
 
     def connect(self, timeout_s: float = 10.0):
         heartbeat = self.wait_for("HEARTBEAT", timeout_s=timeout_s)
         self.send(mavlink.MAVLink_heartbeat_message(6, 8, 0, 0, 0, 3))
         return heartbeat
 
-    def command(self, command: int, *params: float, timeout_s: float = 2.0):
+    def command(self, command: int, *params: float, timeout_s: float = 2.0, attempts: int = 3):
+        """COMMAND_LONG, resent (confirmation + 1) if no ACK comes, as ground stations do."""
         p = list(params) + [0.0] * (7 - len(params))
-        self.send(mavlink.MAVLink_command_long_message(1, 1, command, 0, *p))
-        return self.wait_for("COMMAND_ACK", lambda m: m.command == command, timeout_s)
+        for confirmation in range(attempts):
+            self.send(mavlink.MAVLink_command_long_message(1, 1, command, confirmation, *p))
+            try:
+                return self.wait_for("COMMAND_ACK", lambda m: m.command == command, timeout_s)
+            except TimeoutError:
+                continue
+        raise TimeoutError(f"no COMMAND_ACK for {command} after {attempts} attempts")
 
     def close(self) -> None:
         self.sock.close()
