@@ -67,6 +67,11 @@ class MavClient:
                 raise TimeoutError(f"no {kind} matching within {timeout_s} s")
             self._pending.extend(self.poll(0.02))
 
+    def flush(self) -> None:
+        """Forget what arrived so far: the next wait_for sees only newer messages."""
+        self.poll(0.0)
+        self._pending.clear()
+
     def connect(self, timeout_s: float = 10.0):
         heartbeat = self.wait_for("HEARTBEAT", timeout_s=timeout_s)
         self.send(mavlink.MAVLink_heartbeat_message(6, 8, 0, 0, 0, 3))
