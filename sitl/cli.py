@@ -73,8 +73,6 @@ def _open_links(urls, sysid: int, key: bytes | None) -> list[UdpLink]:
 
 def make_server(args, events: EventLog) -> SitlServer:
     """Everything the command line asks for, validated, as a ready-to-run server."""
-    from sitl.simulation import Simulation
-
     _check(args)
     try:
         vehicle = load_vehicle_config(args.config).vehicle
@@ -83,6 +81,8 @@ def make_server(args, events: EventLog) -> SitlServer:
         key = load_signing_key(args.signing_key) if args.signing_key else None
     except (ConfigError, FaultSpecError, LinkUrlError, SigningKeyError) as exc:
         raise UsageError(str(exc)) from None
+    from sitl.simulation import Simulation  # numba and scipy: only once the arguments are good
+
     # Load (or compile) the plant's numba kernel now, so heartbeats never stall behind it.
     Simulation(vehicle, physics_hz=args.physics_hz).advance(1.0 / args.physics_hz)
     links = _open_links(urls, args.sysid, key)
