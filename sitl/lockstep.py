@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import hashlib
 import inspect
+import math
 import sys
 from functools import lru_cache
 
@@ -17,8 +18,8 @@ from numba import njit
 
 from qball_gcs.core import model as qmodel
 from qball_gcs.core.model import IMOTOR, IPSI, IR, IVX, IZ, rk4_step
-from sitl import controller
-from sitl.controller import (
+from sitl import control_law, controller
+from sitl.control_law import (
     MODE_OFF,
     N_ATT,
     N_CTRL_CONSTS,
@@ -30,7 +31,7 @@ from sitl.controller import (
 
 # Status vector layout, shape (N_STATUS,).
 (
-    ST_MODE,  # controller mode (sitl.controller.MODE_*)
+    ST_MODE,  # controller mode (sitl.control_law.MODE_*)
     ST_STEP,  # physics steps taken since start
     ST_NOISE,  # next unused row of the noise buffer
     ST_ON_GROUND,  # 1.0 while resting on the ground
@@ -67,16 +68,18 @@ def pack_fixed(model_consts, gains, noise_std) -> np.ndarray:
     ).astype(np.float64)
 
 
-@njit(cache=True)
-def _ground_contact(state):
+@njit  # not cached on its own: it uses the model's layout (compiled into kernel()'s cache)
+def _ground_contact(state, psi_before):
     """Project the state onto the ground if it went below it; True when it rests there.
 
-    The ground is rigid, level and sticky: a vehicle that reaches z = 0 stops there, level and
-    still (yaw kept), until the thrust lifts it again.
+    The ground is rigid, level and sticky: a vehicle that reaches z = 0 stops there, level,
+    still and without turning, until the thrust lifts it again.
     """
     if state[IZ] > 0.0:
         return False
     state[IZ] = 0.0
+    if psi_before == psi_before:  # not NaN: friction also holds the heading
+        state[IPSI] = psi_before
     for i in range(IVX, IR + 1):
         if i != IPSI:
             state[i] = 0.0
@@ -84,9 +87,9 @@ def _ground_contact(state):
 
 
 def _source_fingerprint() -> int:
-    """Hash of the sources the compiled loop is built from (this module, controller, model)."""
+    """Hash of the sources the compiled loop is built from (this module, the law, the model)."""
     digest = hashlib.sha256()
-    for module in (qmodel, controller, sys.modules[__name__]):
+    for module in (qmodel, control_law, controller, sys.modules[__name__]):
         digest.update(inspect.getsource(module).encode())
     return int(digest.hexdigest()[:15], 16)
 
@@ -177,8 +180,9 @@ def run_steps(
                 dt_s * decimation,
                 pwm_cmd,
             )
+        psi_before = state[IPSI] if status[ST_ON_GROUND] != 0.0 else math.nan
         state[:] = rk4_step(state, pwm_cmd, loss, consts, dt_s)
-        on_ground = _ground_contact(state)
+        on_ground = _ground_contact(state, psi_before)
         if on_ground:
             # Resting needs the thrust below the weight; otherwise it is lifting off.
             thrust = 0.0

@@ -17,6 +17,7 @@ import numpy as np
 from qball_gcs.core import frames
 from qball_gcs.core import model as qmodel
 from qball_gcs.core.params import VehicleParams
+from sitl import control_law as law
 from sitl import controller as ctl
 from sitl import lockstep as ls
 from sitl.faults import FaultSchedule, ScheduledFault
@@ -97,26 +98,27 @@ class Simulation:
         self._request = "idle"  # what the vehicle does once armed
         self._schedule = FaultSchedule()
         self._fault_step = math.inf  # physics step of the next scheduled fault
+        self._step = 0  # physics steps taken
         self._applied: list[AppliedFault] = []
 
     # --- time -----------------------------------------------------------------------------
     @property
     def t_s(self) -> float:
         """Simulated seconds since start (a whole number of physics steps)."""
-        return int(self._status[ls.ST_STEP]) * self._dt_s
+        return self._step * self._dt_s
 
     def advance(self, dt_s: float) -> None:
         """Run physics and controller for dt_s simulated seconds (whole steps, no drift)."""
-        if not (math.isfinite(dt_s) and dt_s >= 0.0):
+        if not 0.0 <= dt_s < math.inf:  # also refuses NaN
             raise ValueError(f"dt_s must be finite and >= 0, got {dt_s}")
         self._time_target_s += dt_s
         target_step = math.floor(self._time_target_s * self.physics_hz + 1e-6)
-        while (step := int(self._status[ls.ST_STEP])) < target_step:
+        while self._step < target_step:
             stop = min(target_step, self._fault_step)
-            self._run(stop - step)
+            self._run(stop - self._step)
             if stop == self._fault_step:
                 self._apply_due_faults()
-        if self._armed and self._status[ls.ST_MODE] == ctl.MODE_OFF:
+        if self._request == "land" and self._armed and self._status[ls.ST_MODE] == law.MODE_OFF:
             # Land mode disarmed itself on touchdown inside the compiled loop.
             self._armed = False
             self._request = "idle"
@@ -126,6 +128,7 @@ class Simulation:
             done = self._kernel(
                 self._work, self._fixed, self._noise_buf, self._dt_s, self._decimation, n_steps
             )
+            self._step += done  # mirrors status[ST_STEP] without reading numpy scalars
             n_steps -= done
             if n_steps > 0:
                 self._noise_buf = self._control_rng.standard_normal((_NOISE_ROWS, 12))
@@ -157,7 +160,7 @@ class Simulation:
         return math.ceil(t_s * self.physics_hz - 1e-6)
 
     def _apply_due_faults(self) -> None:
-        step = int(self._status[ls.ST_STEP])
+        step = self._step
         due = [f for f in self._schedule.faults if self._step_of(f.t_s) <= step]
         if due:
             rest = tuple(f for f in self._schedule.faults if self._step_of(f.t_s) > step)
@@ -180,7 +183,8 @@ class Simulation:
 
     @property
     def mode(self) -> str:
-        """'disarmed', 'idle' (armed on the ground), 'position', 'velocity', 'attitude', 'land'."""
+        """'disarmed', 'idle' (armed, on the ground), 'position', 'velocity', 'attitude', 'land',
+        'motors' (open loop)."""
         return self._request if self._armed else "disarmed"
 
     def arm(self) -> None:
@@ -191,7 +195,7 @@ class Simulation:
 
     def disarm(self) -> None:
         self._armed = False
-        self._status[ls.ST_MODE] = ctl.MODE_OFF
+        self._status[ls.ST_MODE] = law.MODE_OFF
         self._status[ls.ST_DISARM_ON_TOUCHDOWN] = 0.0
         if self._request == "land":
             self._request = "idle"
@@ -204,20 +208,21 @@ class Simulation:
         if not self._armed:
             return
         mode = {
-            "idle": ctl.MODE_IDLE,
-            "attitude": ctl.MODE_ATTITUDE,
-        }.get(request, ctl.MODE_POSITION)
+            "idle": law.MODE_IDLE,
+            "attitude": law.MODE_ATTITUDE,
+            "motors": law.MODE_DIRECT,
+        }.get(request, law.MODE_POSITION)
         if mode != previous:
-            self._mem[: ctl.MEM_MOTOR] = 0.0
+            self._mem[: law.MEM_MOTOR] = 0.0
             # The reference model starts from where the vehicle is, as it is moving.
-            self._mem[ctl.MEM_REF : ctl.MEM_REF + 6] = self._state[qmodel.IX : qmodel.IVZ + 1]
+            self._mem[law.MEM_REF : law.MEM_REF + 6] = self._state[qmodel.IX : qmodel.IVZ + 1]
         self._status[ls.ST_MODE] = mode
 
     def _yaw_or_current(self, yaw_rad: float | None) -> float:
         if yaw_rad is not None:
             return frames.euler_paper_from_ned(0.0, 0.0, float(yaw_rad))[2]
         if self._request in _POSITION_FAMILY:
-            return float(self._sp[ctl.SP_PSI])
+            return float(self._sp[law.SP_PSI])
         return float(self._state[qmodel.IPSI])
 
     # --- commands (NED) -------------------------------------------------------------------
@@ -231,15 +236,15 @@ class Simulation:
         """Track a position with optional velocity and acceleration feed-forward (NED, yaw NED)."""
         sp = self._sp
         psi = self._yaw_or_current(yaw_rad)
-        sp[ctl.SP_X : ctl.SP_Z + 1] = frames.paper_from_ned(*_vec3(position_ned_m, "position"))
+        sp[law.SP_X : law.SP_Z + 1] = frames.paper_from_ned(*_vec3(position_ned_m, "position"))
         vel = (0.0, 0.0, 0.0) if velocity_ned_m_s is None else _vec3(velocity_ned_m_s, "velocity")
         acc = (0.0, 0.0, 0.0) if accel_ned_m_s2 is None else _vec3(accel_ned_m_s2, "accel")
-        sp[ctl.SP_VX : ctl.SP_VZ + 1] = frames.paper_from_ned(*vel)
-        sp[ctl.SP_AX : ctl.SP_AZ + 1] = frames.paper_from_ned(*acc)
-        sp[ctl.SP_PSI] = psi
-        sp[ctl.SP_INTEGRATE] = 0.0
+        sp[law.SP_VX : law.SP_VZ + 1] = frames.paper_from_ned(*vel)
+        sp[law.SP_AX : law.SP_AZ + 1] = frames.paper_from_ned(*acc)
+        sp[law.SP_PSI] = psi
+        sp[law.SP_INTEGRATE] = 0.0
         # Only a bare position is smoothed; a setpoint with velocity is a trajectory already.
-        sp[ctl.SP_SMOOTH] = 1.0 if velocity_ned_m_s is None and accel_ned_m_s2 is None else 0.0
+        sp[law.SP_SMOOTH] = 1.0 if velocity_ned_m_s is None and accel_ned_m_s2 is None else 0.0
         self._enter("position")
 
     def command_velocity(
@@ -248,11 +253,11 @@ class Simulation:
         """Fly a velocity (NED): the position setpoint moves with it from where the vehicle is."""
         psi = self._yaw_or_current(yaw_rad)
         self._hold_here(psi)
-        self._sp[ctl.SP_VX : ctl.SP_VZ + 1] = frames.paper_from_ned(
+        self._sp[law.SP_VX : law.SP_VZ + 1] = frames.paper_from_ned(
             *_vec3(velocity_ned_m_s, "velocity")
         )
-        self._sp[ctl.SP_INTEGRATE] = 1.0
-        self._sp[ctl.SP_Z_FLOOR] = -math.inf
+        self._sp[law.SP_INTEGRATE] = 1.0
+        self._sp[law.SP_Z_FLOOR] = -math.inf
         self._enter("velocity")
 
     def command_attitude(
@@ -266,9 +271,21 @@ class Simulation:
         thrust = min(max(float(thrust_normalised), 0.0), 1.0)
         max_thrust_n = 4.0 * self.params.thrust_gain_n * self.params.pwm_saturation
         sp = self._sp
-        sp[ctl.SP_PHI], sp[ctl.SP_THETA], sp[ctl.SP_PSI] = phi, theta, psi
-        sp[ctl.SP_THRUST] = thrust * max_thrust_n
+        sp[law.SP_PHI], sp[law.SP_THETA], sp[law.SP_PSI] = phi, theta, psi
+        sp[law.SP_THRUST] = thrust * max_thrust_n
         self._enter("attitude")
+
+    def command_motors(self, pwm: Sequence[float]) -> None:
+        """Open loop: drive the four rotors with these PWM commands (clipped to [0, saturation]).
+
+        Rotors as in the paper's mixer (eq 2): 1 and 2 on the pitch axis (1 aft, 2 forward),
+        3 and 4 on the roll axis (3 left, 4 right).
+        """
+        values = tuple(float(v) for v in pwm)
+        if len(values) != 4 or not all(math.isfinite(v) for v in values):
+            raise ValueError(f"motor PWM must be four finite numbers, got {pwm!r}")
+        self._sp[law.SP_MOTOR : law.SP_MOTOR + 4] = values
+        self._enter("motors")
 
     def command_hold(self) -> None:
         """Hold the current position and yaw (on the ground: stay idle)."""
@@ -281,18 +298,18 @@ class Simulation:
     def command_land(self) -> None:
         """Descend at land_speed_m_s where it is and disarm after touchdown."""
         self._hold_here(self._yaw_or_current(None))
-        self._sp[ctl.SP_VZ] = -self._land_speed_m_s
-        self._sp[ctl.SP_INTEGRATE] = 1.0
-        self._sp[ctl.SP_Z_FLOOR] = _LAND_FLOOR_M
+        self._sp[law.SP_VZ] = -self._land_speed_m_s
+        self._sp[law.SP_INTEGRATE] = 1.0
+        self._sp[law.SP_Z_FLOOR] = _LAND_FLOOR_M
         self._enter("land")
 
     def _hold_here(self, psi_rad: float) -> None:
         sp = self._sp
-        sp[ctl.SP_X : ctl.SP_Z + 1] = self._state[qmodel.IX : qmodel.IZ + 1]
-        sp[ctl.SP_VX : ctl.SP_AZ + 1] = 0.0
-        sp[ctl.SP_PSI] = psi_rad
-        sp[ctl.SP_INTEGRATE] = 0.0
-        sp[ctl.SP_SMOOTH] = 0.0
+        sp[law.SP_X : law.SP_Z + 1] = self._state[qmodel.IX : qmodel.IZ + 1]
+        sp[law.SP_VX : law.SP_AZ + 1] = 0.0
+        sp[law.SP_PSI] = psi_rad
+        sp[law.SP_INTEGRATE] = 0.0
+        sp[law.SP_SMOOTH] = 0.0
 
     # --- readings -------------------------------------------------------------------------
     def sensors(self) -> SensorReadings:

@@ -85,18 +85,27 @@ def test_east_and_down_follow_ned(qball):
 
 
 def test_fig2_partial_rotor_loss_dips_then_recovers_the_position(qball):
-    """Paper Fig 2: w2 = 0.4 in hover; height drops, then the integral action brings it back."""
-    sim = _hovering(qball, noise=SensorNoise())
-    t_fault = sim.t_s
-    sim.set_rotor_loss(2, 0.4)
+    """Paper Fig 2: w2 = 0.4 at 31.5 s in hover; height drops, then integral action restores it."""
+    sim = Simulation(qball, noise=SensorNoise())
+    sim.schedule_faults(FaultSchedule.parse(["2:0.4@31.5"]))
+    sim.arm()
+    sim.command_position(HOVER_NED)
+    sim.advance(31.0)
+    assert sim.rotor_loss == (0.0, 0.0, 0.0, 0.0)
+    t_fault = 31.5
+    trace = _trace(sim, 16.0)
     assert sim.rotor_loss == (0.0, 0.4, 0.0, 0.0)
-    trace = _trace(sim, 15.0)
+    before = trace[:, 0] < t_fault
+    assert np.abs(trace[before, 1 + model.IZ] - 0.3).max() < 0.005  # steady hover until then
     z = trace[:, 1 + model.IZ]
     error = np.linalg.norm(trace[:, 1:4] - [0.0, 0.0, 0.3], axis=1)
     assert 0.3 - z.min() > 0.03  # it dips ...
     assert z.min() > 0.0  # ... without touching the ground
     late = trace[:, 0] > t_fault + 10.0
     assert error[late].max() < 0.03  # and holds its position again
+    yaw = trace[:, 1 + model.IPSI]
+    assert np.degrees(np.abs(yaw).max()) > 2.0  # the lost yaw torque turns it ...
+    assert np.degrees(np.abs(yaw[late]).max()) < 1.0  # ... and the yaw integrator turns it back
     # The faulty rotor now works harder: (1 - w2) m2 = hover, so m2 = hover / 0.6.
     motors = sim.true_state[model.IMOTOR :]
     assert motors[1] == pytest.approx(qball.hover_pwm / 0.6, rel=0.03)
@@ -174,10 +183,12 @@ def test_velocity_command_moves_at_that_velocity(qball):
     sim.command_velocity((0.5, 0.0, 0.0))
     sim.advance(4.0)
     assert sim.sensors().velocity_ned_m_s[0] == pytest.approx(0.5, abs=0.03)
+    hold_at = sim.true_state[:3]
     sim.command_hold()
-    sim.advance(3.0)
-    held = sim.sensors()
-    assert np.linalg.norm(held.velocity_ned_m_s) < 0.02
+    sim.advance(5.0)
+    state = sim.true_state
+    assert np.linalg.norm(state[model.IVX : model.IVZ + 1]) < 0.02
+    assert np.linalg.norm(state[:3] - hold_at) < 0.25  # braked, then came back to the hold point
 
 
 def test_deterministic_for_a_seed_whatever_the_advance_sizes(qball):
@@ -216,3 +227,38 @@ def test_bad_inputs_are_refused(qball):
         sim.set_rotor_loss(5, 0.1)
     with pytest.raises(ValueError):
         sim.set_rotor_loss(1, 1.5)
+
+
+@pytest.mark.parametrize(
+    ("extra", "axis", "sign"),
+    [
+        ((1, -1, 0, 0), 1, -1),  # rotor 1 (aft) over rotor 2 (forward): nose down, NED pitch < 0
+        ((0, 0, 1, -1), 0, +1),  # rotor 3 (left) over rotor 4 (right): right side down, roll > 0
+    ],
+)
+def test_open_loop_motor_commands_tilt_as_the_mixer_says(qball, extra, axis, sign):
+    sim = _hovering(qball, noise=SensorNoise.none())
+    pwm = qball.hover_pwm + 0.0005 * np.array(extra)
+    sim.command_motors(pwm)
+    assert sim.mode == "motors"
+    sim.advance(0.4)
+    readings = sim.sensors()
+    assert readings.motor_pwm_cmd == pytest.approx(tuple(pwm))
+    assert sign * readings.attitude_rpy_rad[axis] > math.radians(2.0)
+    # Tilting moves it the way a multicopter moves: north'' = -g pitch, east'' = g roll.
+    horizontal = readings.velocity_ned_m_s[0] if axis == 1 else readings.velocity_ned_m_s[1]
+    assert horizontal * (-1 if axis == 1 else 1) * readings.attitude_rpy_rad[axis] > 0
+
+
+def test_from_the_ground_straight_to_a_target_lifts_off_and_arrives(qball):
+    """The MAVSDK scenario: armed on the ground, offboard to 1.5 m north and 0.3 m up."""
+    sim = Simulation(qball)
+    sim.arm()
+    sim.command_position((1.5, 0.0, -0.3))
+    trace = _trace(sim, 8.0)
+    psi = trace[:, 1 + model.IPSI]
+    assert np.degrees(np.abs(psi).max()) < 2.0  # no turning on the ground or after
+    assert trace[:, 1 + model.IZ].min() >= 0.0
+    lifted = np.flatnonzero(trace[:, 1 + model.IZ] > 0.01)
+    assert lifted.size and trace[lifted[0], 0] < 1.0
+    assert sim.sensors().position_ned_m == pytest.approx((1.5, 0.0, -0.3), abs=0.05)
