@@ -14,6 +14,7 @@ from dataclasses import dataclass
 from qball_gcs.core.params import VehicleParams
 from sitl.events import EventLog
 from sitl.faults import N_ROTORS
+from sitl.geo import amsl_m
 from sitl.modes import FlightMode, Style, decode_set_mode_command, mode_name, supports
 from sitl.params import ParamTable
 from sitl.setpoints import AttitudeTarget, PositionTarget
@@ -79,6 +80,7 @@ class Autopilot:
         self._failsafe_hold_since_s: float | None = None
         self._landed_since_s: float | None = None
         self._engine_fail_mask = 0
+        self._takeoff_alt_m: float | None = None  # from a PX4 NAV_TAKEOFF, for TAKEOFF mode
         params.on_change(self._on_param)
 
     # ----- queries -------------------------------------------------------------------------
@@ -158,8 +160,9 @@ class Autopilot:
 
     def _takeoff_command(self, altitude: float) -> int:
         if self.style is Style.PX4:
-            if _finite(altitude) and 0.0 < altitude <= 10.0:
-                self.params.set("MIS_TAKEOFF_ALT", altitude)
+            # PX4: param7 is AMSL; NaN (or nonsense) means MIS_TAKEOFF_ALT above home.
+            relative = altitude - amsl_m(self.home_ned_m[2]) if _finite(altitude) else math.nan
+            self._takeoff_alt_m = relative if 0.0 < relative <= 10.0 else None
             return self.request_mode(FlightMode.TAKEOFF)
         # ArduCopter: NAV_TAKEOFF only in GUIDED, armed and on the ground; altitude above home.
         if self.mode is not FlightMode.OFFBOARD or not self._armed:
@@ -275,7 +278,8 @@ class Autopilot:
             else:
                 self.sim.command_land()
         elif mode is FlightMode.TAKEOFF:
-            self._start_takeoff(self.params.get("MIS_TAKEOFF_ALT"))
+            altitude, self._takeoff_alt_m = self._takeoff_alt_m, None
+            self._start_takeoff(altitude or self.params.get("MIS_TAKEOFF_ALT"))
         elif mode is FlightMode.OFFBOARD and self._takeoff_down_m is None:
             if self._attitude is not None:
                 self._apply_attitude()

@@ -14,16 +14,12 @@ from pymavlink.dialects.v20 import ardupilotmega as mavlink
 from qball_gcs.core.params import VehicleParams
 from sitl.autopilot import Autopilot
 from sitl.clock import time_boot_ms
+from sitl.geo import ORIGIN_ALT_M, geodetic_e7_mm
 from sitl.modes import Style, base_mode, custom_mode
 from sitl.setpoints import quaternion_from_euler
 
 MAV_TYPE_QUADROTOR = 2
 MAV_STATE_STANDBY, MAV_STATE_ACTIVE = 3, 4
-EARTH_RADIUS_M = 6_378_137.0
-
-# The Qball-X4 lab (Concordia University, Montreal), ground level.
-ORIGIN_LAT_DEG, ORIGIN_LON_DEG, ORIGIN_ALT_M = 45.4972, -73.5790, 40.0
-
 _SENSORS = (
     mavlink.MAV_SYS_STATUS_SENSOR_3D_GYRO
     | mavlink.MAV_SYS_STATUS_SENSOR_3D_ACCEL
@@ -71,14 +67,6 @@ class TelemetryContext:
     autopilot: Autopilot
     style: Style
     link_errors: int = 0
-
-
-def _geodetic(north_m: float, east_m: float, down_m: float) -> tuple[int, int, int]:
-    lat = ORIGIN_LAT_DEG + math.degrees(north_m / EARTH_RADIUS_M)
-    lon = ORIGIN_LON_DEG + math.degrees(
-        east_m / (EARTH_RADIUS_M * math.cos(math.radians(ORIGIN_LAT_DEG)))
-    )
-    return int(lat * 1e7), int(lon * 1e7), int((ORIGIN_ALT_M - down_m) * 1000)
 
 
 def heartbeat(ctx: TelemetryContext, readings):
@@ -151,7 +139,7 @@ def servo_output_raw(ctx: TelemetryContext, readings):
 def global_position_int(ctx: TelemetryContext, readings):
     n, e, d = (float(v) for v in readings.position_ned_m)
     vn, ve, vd = (float(v) for v in readings.velocity_ned_m_s)
-    lat, lon, alt = _geodetic(n, e, d)
+    lat, lon, alt = geodetic_e7_mm(n, e, d)
     relative_mm = int((ctx.autopilot.home_ned_m[2] - d) * 1000)
     heading = int(math.degrees(float(readings.attitude_rpy_rad[2])) % 360.0 * 100)
     return mavlink.MAVLink_global_position_int_message(
@@ -162,7 +150,7 @@ def global_position_int(ctx: TelemetryContext, readings):
 
 def home_position(ctx: TelemetryContext, readings):
     n, e, d = ctx.autopilot.home_ned_m
-    lat, lon, alt = _geodetic(n, e, d)
+    lat, lon, alt = geodetic_e7_mm(n, e, d)
     return mavlink.MAVLink_home_position_message(
         lat, lon, alt, n, e, d, (1.0, 0.0, 0.0, 0.0), 0.0, 0.0, 0.0, int(readings.t_s * 1e6)
     )

@@ -171,3 +171,31 @@ def test_ardupilot_guided_rules(qball, client):
         assert server.autopilot.mode is FlightMode.OFFBOARD
         assert client.command(176, 1, 9).result == ACCEPTED  # LAND
         wait_until(lambda: not server.sim.armed, 30.0, "land", client)
+
+
+def test_px4_takeoff_to_amsl_altitude_then_hold(qball, client):
+    with running_sitl(qball, [client.port], speedup=4.0) as server:
+        client.connect()
+        home = (client.command(512, 242), client.wait_for("HOME_POSITION"))[1]
+        assert client.command(400, 1.0).result == ACCEPTED
+        takeoff_amsl_m = home.altitude / 1000.0 + 0.7  # MAVSDK sends AMSL in param7
+        assert client.command(22, *[float("nan")] * 6, takeoff_amsl_m).result == ACCEPTED
+        wait_until(lambda: server.autopilot.mode is FlightMode.HOLD, 20.0, "takeoff done", client)
+        assert abs(server.sim.sensors().position_ned_m[2] + 0.7) < 0.1
+        assert client.wait_for("EXTENDED_SYS_STATE").landed_state in (2, 3)  # in air / takeoff
+
+
+def test_attitude_target_in_offboard(qball, client):
+    with running_sitl(qball, [client.port], speedup=4.0) as server:
+        streamer = px4_offboard_hover(client, server, (0.0, 0.0, -0.6))
+        streamer.stop()
+        hover_thrust = qball.hover_pwm / qball.pwm_saturation
+        for _ in range(10):
+            client.send(
+                mavlink.MAVLink_set_attitude_target_message(
+                    0, 1, 1, 0x07, (1.0, 0.0, 0.0, 0.0), 0, 0, 0, hover_thrust
+                )
+            )
+            client.poll(0.05)
+        assert server.sim.mode == "attitude"
+        assert server.autopilot.mode is FlightMode.OFFBOARD
