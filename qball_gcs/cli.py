@@ -9,7 +9,7 @@ import argparse
 import sys
 
 from qball_gcs import __version__
-from qball_gcs.commands import connect, plan
+from qball_gcs.commands import connect, demo, plan
 from qball_gcs.config import ConfigError
 from qball_gcs.core.settling import PlanningError
 from qball_gcs.replay_cli import add_replay_command
@@ -39,6 +39,7 @@ def build_parser() -> argparse.ArgumentParser:
     commands.required = True
     plan.add_parser(commands)
     connect.add_parser(commands)
+    demo.add_parser(commands)
     add_replay_command(commands)
     return parser
 

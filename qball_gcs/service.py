@@ -48,6 +48,8 @@ class LegReport:
     settling_time_s: float
     binding: str | None
     error_m: float | None = None
+    peak_pitch_deg: float | None = None  # measured (ATTITUDE), over the leg's settling time
+    started_at_s: float | None = None  # vehicle time the leg's trajectory started
 
 
 @dataclass
@@ -58,6 +60,12 @@ class FlightRecord:
     attitudes: list[AttitudeSample] = field(default_factory=list)
     motors: list[MotorOutputSample] = field(default_factory=list)
     segments: list[tuple[float, Trajectory]] = field(default_factory=list)  # (t0_vehicle_s, traj)
+    landing_at_s: float | None = None  # vehicle time the land mode was commanded
+
+    def peak_pitch_deg(self, from_s: float, to_s: float) -> float | None:
+        """Largest measured |pitch| [deg] with vehicle time in [from_s, to_s], if any sample."""
+        pitches = [abs(a.pitch_rad) for a in self.attitudes if from_s <= a.t_vehicle_s <= to_s]
+        return math.degrees(max(pitches)) if pitches else None
 
     def listen(self, sample) -> None:
         if isinstance(sample, PositionSample):
@@ -97,6 +105,7 @@ class MissionRunner:
         events: EventLog,
         *,
         on_exit: Mode = Mode.LAND,
+        streamer: SetpointStreamer | None = None,
     ):
         self.vehicle = vehicle
         self.mission = mission
@@ -105,7 +114,7 @@ class MissionRunner:
         self.on_exit = on_exit
         self.record = FlightRecord()
         self.legs: list[LegReport] = []
-        self.streamer = SetpointStreamer(
+        self.streamer = streamer or SetpointStreamer(
             vehicle, self.params, mission.setpoint, mission.stream_rate_hz
         )
         self._airborne = False
@@ -185,7 +194,7 @@ class MissionRunner:
             self._wait_vehicle_s(plan.settling_time_s + self.mission.settle_s, target)
             self.streamer.hold(target)
 
-    def _follow(self, plan: Plan, name: str) -> None:
+    def _follow(self, plan: Plan, name: str) -> float:
         t0 = self.vehicle.clock.now()
         self.streamer.follow(plan.trajectory, t0)
         self.record.segments.append((t0, plan.trajectory))
@@ -194,6 +203,7 @@ class MissionRunner:
             binding=plan.binding.limit if plan.binding else None,
             binding_at_s=plan.binding.at_s if plan.binding else None,
         )  # fmt: skip
+        return t0
 
     def _fly_leg(self, target: Pose) -> None:
         reference = self.streamer.reference_now()
@@ -201,15 +211,20 @@ class MissionRunner:
         if not plan.feasible:  # preflight passed, so the start must have moved: stop here
             raise MissionRefused(f"leg to {target[:3]} became infeasible: {plan.reason}")
         number = len(self.legs) + 1
-        self._follow(plan, f"leg {number}")
+        t0 = self._follow(plan, f"leg {number}")
         report = LegReport(
-            target, plan.settling_time_s, plan.binding.limit if plan.binding else None
-        )
+            target, plan.settling_time_s, plan.binding.limit if plan.binding else None,
+            started_at_s=t0,
+        )  # fmt: skip
         self.legs.append(report)
         self._wait_vehicle_s(plan.settling_time_s + self.mission.settle_s, target)
         self.streamer.hold(target)
         report.error_m = self._error_m(target)
-        self.events.emit("leg_done", leg=f"leg {number}", error_m=report.error_m)
+        report.peak_pitch_deg = self.record.peak_pitch_deg(t0, t0 + plan.settling_time_s)
+        self.events.emit(
+            "leg_done", leg=f"leg {number}", error_m=report.error_m,
+            peak_pitch_deg=report.peak_pitch_deg,
+        )  # fmt: skip
 
     def _error_m(self, target: Pose) -> float:
         pose, _ = paper_state(self.vehicle.position())
@@ -217,6 +232,7 @@ class MissionRunner:
 
     def _land(self) -> None:
         vehicle = self.vehicle
+        self.record.landing_at_s = vehicle.clock.now()
         vehicle.set_mode(Mode.LAND)
         self.streamer.pause()
         self.events.emit("mode", mode=vehicle.mode_name)

@@ -72,8 +72,6 @@ def _raise_interrupted(signum, _frame):
 
 
 def run(args) -> int:
-    from qball_gcs.cli import UserError
-
     url = _parsed(args.url)
     mission, config = load_mission(args.mission)
     if args.backend == "mavsdk":
@@ -83,43 +81,72 @@ def run(args) -> int:
     tlog, events_path = open_session_log(args.log_dir, not args.no_log)
     events = EventLog(json_lines=args.json_events, file=events_path)
     tap = (lambda message, _outgoing: tlog.write_message(message)) if tlog else None
-    previous = signal.signal(signal.SIGTERM, _raise_interrupted)
-    link = vehicle = None
+    opened: list[Link] = []
+
+    def open_vehicle() -> Vehicle:
+        opened.append(Link(url, tap=tap))
+        return Vehicle.connect(opened[0], args.timeout)
+
     try:
-        link = Link(url, tap=tap)
-        vehicle = Vehicle.connect(link, args.timeout)
+        code, _ = fly_session(
+            open_vehicle, mission, config, events, url=url, on_exit=Mode(args.on_exit),
+            log=tlog.path if tlog else None,
+            stats=lambda: {"bad_packets": opened[0].bad_packets if opened else 0},
+        )  # fmt: skip
+        return code
+    finally:
+        for link in opened:
+            link.close()
+        if tlog is not None:
+            tlog.close()
+        events.close()
+
+
+def fly_session(
+    open_vehicle, mission, config, events: EventLog, *, url, on_exit: Mode = Mode.LAND,
+    log: Path | None = None, make_streamer=None, stats=dict,
+) -> tuple[int, MissionRunner | None]:  # fmt: skip
+    """Connect (open_vehicle() -> a Vehicle-like object), fly; (exit code, the runner if it ran).
+
+    Shared by both backends: the events, exit codes and clean-up are the same whichever library
+    talks to the vehicle. make_streamer(vehicle, params, mission) supplies a SetpointStreamer.
+    """
+    from qball_gcs.cli import UserError
+
+    previous = signal.signal(signal.SIGTERM, _raise_interrupted)
+    vehicle = runner = None
+    try:
+        vehicle = open_vehicle()
         events.attach_clock(vehicle.clock)
         events.emit("connected", url=str(url), vehicle=vehicle.identity.name,
                     system_id=vehicle.identity.system_id,
-                    log=str(tlog.path) if tlog else None)  # fmt: skip
-        runner = MissionRunner(vehicle, mission, config, events, on_exit=Mode(args.on_exit))
+                    log=str(log) if log else None)  # fmt: skip
+        streamer = make_streamer(vehicle, config.vehicle, mission) if make_streamer else None
+        runner = MissionRunner(vehicle, mission, config, events, on_exit=on_exit,
+                               streamer=streamer)  # fmt: skip
         legs = runner.run()
         events.emit("mission_complete", legs=[
-            {"settling_time_s": leg.settling_time_s, "binding": leg.binding, "error_m": leg.error_m}
+            {"settling_time_s": leg.settling_time_s, "binding": leg.binding,
+             "error_m": leg.error_m, "peak_pitch_deg": leg.peak_pitch_deg}
             for leg in legs
-        ], bad_packets=link.bad_packets)  # fmt: skip
-        return EXIT_OK
+        ], **stats())  # fmt: skip
+        return EXIT_OK, runner
     except MissionRefused as exc:
         events.emit("error", message=str(exc))
-        return EXIT_INFEASIBLE
+        return EXIT_INFEASIBLE, runner
     except LinkLost as exc:
         events.emit("error", message=str(exc))
-        return EXIT_LINK_LOST
+        return EXIT_LINK_LOST, runner
     except (LinkError, VehicleError) as exc:
         raise UserError(str(exc)) from None
     except (Interrupted, KeyboardInterrupt) as exc:
         name = str(exc) or "SIGINT"
         events.emit("error", message=f"interrupted ({name})")
-        return 143 if name == "SIGTERM" else 130
+        return (143 if name == "SIGTERM" else 130), runner
     finally:
         signal.signal(signal.SIGTERM, previous)
         if vehicle is not None:
             vehicle.close()
-        if link is not None:
-            link.close()
-        if tlog is not None:
-            tlog.close()
-        events.close()
 
 
 def _parsed(text: str):

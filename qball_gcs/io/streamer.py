@@ -36,15 +36,32 @@ def hold_trajectory(position: tuple[float, float, float, float]) -> Trajectory:
     return Trajectory.between(position, position, 1.0)
 
 
-def position_target(link, target: tuple[int, int], sample: TrajectorySample, time_boot_ms: int):
-    """SET_POSITION_TARGET_LOCAL_NED for one trajectory sample (paper frame -> NED)."""
+def ned_setpoint(sample: TrajectorySample):
+    """(position, velocity, acceleration) in NED and yaw [rad, NED] of one trajectory sample."""
     x, y, z, yaw = sample.position
     vx, vy, vz, _ = sample.velocity
     ax, ay, az, _ = sample.acceleration
+    return (
+        frames.ned_from_paper(x, y, z), frames.ned_from_paper(vx, vy, vz),
+        frames.ned_from_paper(ax, ay, az), -yaw,
+    )  # fmt: skip
+
+
+def attitude_setpoint(vehicle: VehicleParams, sample: TrajectorySample):
+    """(roll, pitch, yaw) [rad, NED] and thrust 0..1: flatness attitude (eq 3), u_z / (4 K sat)."""
+    theta, phi, _ = feedforward_from_sample(vehicle, sample, HEALTHY)
+    roll, pitch, yaw = frames.euler_ned_from_paper(phi, theta, sample.position[3])
+    wrench = wrench_from_flat(vehicle, 0.0, 0.0, sample.acceleration[2], 0.0)
+    thrust = wrench.u_z_n / (4.0 * vehicle.thrust_gain_n * vehicle.pwm_saturation)
+    return roll, pitch, yaw, min(max(thrust, 0.0), 1.0)
+
+
+def position_target(link, target: tuple[int, int], sample: TrajectorySample, time_boot_ms: int):
+    """SET_POSITION_TARGET_LOCAL_NED for one trajectory sample (paper frame -> NED)."""
+    position, velocity, acceleration, yaw = ned_setpoint(sample)
     return link.mav.set_position_target_local_ned_encode(
         time_boot_ms, *target, FRAME_LOCAL_NED, MASK_POS_VEL_ACC_YAW,
-        *frames.ned_from_paper(x, y, z), *frames.ned_from_paper(vx, vy, vz),
-        *frames.ned_from_paper(ax, ay, az), -yaw, 0.0,
+        *position, *velocity, *acceleration, yaw, 0.0,
     )  # fmt: skip
 
 
@@ -53,13 +70,10 @@ def attitude_target(
     vehicle: VehicleParams,
 ):  # fmt: skip
     """SET_ATTITUDE_TARGET: flatness attitude (eq 3) and thrust u_z / (4 K pwm_saturation)."""
-    theta, phi, _ = feedforward_from_sample(vehicle, sample, HEALTHY)
-    roll, pitch, yaw = frames.euler_ned_from_paper(phi, theta, sample.position[3])
-    wrench = wrench_from_flat(vehicle, 0.0, 0.0, sample.acceleration[2], 0.0)
-    thrust = wrench.u_z_n / (4.0 * vehicle.thrust_gain_n * vehicle.pwm_saturation)
+    roll, pitch, yaw, thrust = attitude_setpoint(vehicle, sample)
     return link.mav.set_attitude_target_encode(
         time_boot_ms, *target, ATTITUDE_MASK_IGNORE_RATES, quaternion_from_euler(roll, pitch, yaw),
-        0.0, 0.0, 0.0, min(max(thrust, 0.0), 1.0),
+        0.0, 0.0, 0.0, thrust,
     )  # fmt: skip
 
 
@@ -146,13 +160,16 @@ class SetpointStreamer:
         if trajectory is None:
             return
         t_vehicle = self.vehicle.clock.now()
-        sample = trajectory.at(t_vehicle - t0)
+        self.send(trajectory.at(t_vehicle - t0), t_vehicle)
+        self.sent += 1
+        self.send_walls.append(time.monotonic())
+
+    def send(self, sample: TrajectorySample, t_vehicle_s: float) -> None:
+        """Send one setpoint over the vehicle's MAVLink link (another transport overrides this)."""
         target = (self.vehicle.identity.system_id, self.vehicle.identity.component_id)
-        boot_ms = int(t_vehicle * 1000) & 0xFFFFFFFF
+        boot_ms = int(t_vehicle_s * 1000) & 0xFFFFFFFF
         if self.kind is SetpointKind.POSITION:
             message = position_target(self.vehicle.link, target, sample, boot_ms)
         else:
             message = attitude_target(self.vehicle.link, target, sample, boot_ms, self.params)
         self.vehicle.link.send(message)
-        self.sent += 1
-        self.send_walls.append(time.monotonic())
