@@ -56,13 +56,17 @@ def add_parser(commands) -> None:
     parser.set_defaults(run=run)
 
 
-def open_session_log(log_dir: Path, enabled: bool) -> tuple[TlogWriter | None, Path | None]:
+def open_session_log(
+    log_dir: Path, enabled: bool, *, tlog: bool = True
+) -> tuple[TlogWriter | None, Path | None]:
+    """(tlog writer, events file path) for a new session, or (None, None) when disabled."""
     if not enabled:
         return None, None
     try:
         log_dir.mkdir(parents=True, exist_ok=True)
         stem = log_dir / time.strftime("session-%Y%m%d-%H%M%S")
-        return TlogWriter(stem.with_suffix(".tlog")), stem.with_suffix(".events.jsonl")
+        writer = TlogWriter(stem.with_suffix(".tlog")) if tlog else None
+        return writer, stem.with_suffix(".events.jsonl")
     except OSError as exc:
         raise LinkError(f"{log_dir}: cannot write the session log: {exc.strerror or exc}") from None
 
