@@ -58,4 +58,8 @@ def main(argv: list[str] | None = None) -> int:
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    # Run the imported module's main, not this __main__ copy: the commands raise
+    # qball_gcs.cli.UserError, which must be the class main() catches.
+    from qball_gcs.cli import main as imported_main
+
+    sys.exit(imported_main())

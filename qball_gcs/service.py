@@ -268,12 +268,15 @@ class MissionRunner:
         vehicle = self.vehicle
         self.streamer.pause()
         self.events.emit("link_lost")
+        last_heard = vehicle.position()
         deadline = time.monotonic() + self.mission.link_wait_s
         while not vehicle.link_alive:
             if time.monotonic() > deadline:
                 self.events.emit("error", message="link not back: the vehicle's failsafe has it")
                 raise LinkLost(f"no heartbeat for {self.mission.link_wait_s:g} s")
             time.sleep(_POLL_S)
+        # Re-plan from where the vehicle is now, not from the last sample before the loss.
+        vehicle.wait_for(lambda: vehicle.position() is not last_heard, 5.0, "fresh position")
         self.events.emit("link_restored")
         if self.mission.on_link_return is OnLinkReturn.LAND or target is None:
             self._land()

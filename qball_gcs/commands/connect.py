@@ -7,6 +7,7 @@ arming), 4 link lost, 130 / 143 interrupted by Ctrl-C / SIGTERM (after the exit 
 from __future__ import annotations
 
 import signal
+import sys
 import time
 from pathlib import Path
 
@@ -136,10 +137,10 @@ def fly_session(
         ], **stats())  # fmt: skip
         return EXIT_OK, runner
     except MissionRefused as exc:
-        events.emit("error", message=str(exc))
+        _report(events, f"mission refused: {exc}")
         return EXIT_INFEASIBLE, runner
     except LinkLost as exc:
-        events.emit("error", message=str(exc))
+        _report(events, f"link lost: {exc}")
         return EXIT_LINK_LOST, runner
     except (LinkError, VehicleError) as exc:
         raise UserError(str(exc)) from None
@@ -151,6 +152,12 @@ def fly_session(
         signal.signal(signal.SIGTERM, previous)
         if vehicle is not None:
             vehicle.close()
+
+
+def _report(events: EventLog, message: str) -> None:
+    """An outcome that ends the session: an error event, and one line on stderr for people."""
+    events.emit("error", message=message)
+    print(f"qball-gcs: error: {message}", file=sys.stderr, flush=True)
 
 
 def _parsed(text: str):

@@ -157,7 +157,8 @@ class SetpointStreamer:
 
     def _tick(self) -> None:
         trajectory, t0 = self.current()
-        if trajectory is None:
+        if trajectory is None or self.vehicle.clock.stale:
+            # A silent vehicle: setpoints queued now would reach it in one burst when it returns.
             return
         t_vehicle = self.vehicle.clock.now()
         self.send(trajectory.at(t_vehicle - t0), t_vehicle)

@@ -13,6 +13,12 @@ from collections import deque
 
 _WINDOW_S = 2.0  # wall seconds of samples the rate is estimated over
 _MIN_SPAN_S = 0.3  # before this much wall time, assume real time
+# A silent vehicle (link lost, process paused) stops its clock as far as we can tell: extrapolate
+# at most this long past the last sample, and start the rate estimate afresh after a longer gap,
+# so a pause neither runs the ground's clock ahead nor drags the rate down once it is over.
+_MAX_EXTRAPOLATION_S = 0.1
+_GAP_RESET_S = 0.5
+_STALE_S = 0.5  # no timed message for this long: the vehicle is silent
 
 
 class VehicleClock:
@@ -26,8 +32,11 @@ class VehicleClock:
         """A message stamped t_vehicle_s arrived at wall_s (default: now)."""
         wall_s = self._wall() if wall_s is None else wall_s
         with self._lock:
-            if self._samples and t_vehicle_s < self._samples[-1][1] - 1.0:
-                self._samples.clear()  # the vehicle rebooted: its clock started again
+            if self._samples and (
+                t_vehicle_s < self._samples[-1][1] - 1.0  # rebooted: its clock started again
+                or wall_s - self._samples[-1][0] > _GAP_RESET_S
+            ):
+                self._samples.clear()
             self._samples.append((wall_s, t_vehicle_s))
             while self._samples and wall_s - self._samples[0][0] > _WINDOW_S:
                 self._samples.popleft()
@@ -35,6 +44,12 @@ class VehicleClock:
     @property
     def started(self) -> bool:
         return bool(self._samples)
+
+    @property
+    def stale(self) -> bool:
+        """Nothing timed heard for _STALE_S: the vehicle is silent (paused, or the link is down)."""
+        with self._lock:
+            return bool(self._samples) and self._wall() - self._samples[-1][0] > _STALE_S
 
     def rate(self) -> float:
         """Vehicle seconds per wall second (1 on a real vehicle, N under a speed-up)."""
@@ -55,6 +70,7 @@ class VehicleClock:
             if not self._samples:
                 return self._last_returned
             wall_last, vehicle_last = self._samples[-1]
-            estimate = vehicle_last + (self._wall() - wall_last) * self._rate_locked()
+            elapsed = min(self._wall() - wall_last, _MAX_EXTRAPOLATION_S)
+            estimate = vehicle_last + elapsed * self._rate_locked()
             self._last_returned = max(self._last_returned, estimate)
             return self._last_returned
