@@ -320,3 +320,36 @@ def test_demo_end_to_end(tmp_path):
     error_cm = float(result.stdout.split("final error ")[1].split(" cm")[0])
     assert peak == pytest.approx(10.0, rel=0.15) and error_cm <= 5.0
     assert "leg_started" in result.stderr  # progress on stderr (plain lines: not a TTY)
+
+
+def test_demo_ctrl_c_lands_and_stops_the_sitl():
+    import re
+    import socket
+
+    process = subprocess.Popen(
+        [sys.executable, "-m", "qball_gcs.cli", "demo", "--speedup", "5", "--plot", os.devnull],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    lines: list[str] = []
+    try:
+        for line in process.stderr:
+            lines.append(line)
+            if "leg_started: leg=leg 1" in line:
+                break
+        process.send_signal(signal.SIGINT)
+        code = process.wait(timeout=60)
+    finally:
+        if process.poll() is None:
+            process.kill()
+            process.wait()
+    rest = process.stderr.read()
+    assert code == 130, "".join(lines) + rest
+    assert "mode: mode=LAND, reason=interrupted" in rest and "Traceback" not in rest
+    port = int(re.search(r"udpin:127\.0\.0\.1:(\d+)", "".join(lines)).group(1))
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as sock:  # the SITL sent here
+        sock.bind(("127.0.0.1", port))
+        sock.settimeout(1.0)
+        with pytest.raises(TimeoutError):
+            sock.recv(4096)
