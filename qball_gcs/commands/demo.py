@@ -146,11 +146,26 @@ def run(args) -> int:
     from qball_gcs.mission import load_mission
 
     mission, config = load_mission(args.mission)
+    _check_writable(args.plot)  # before flying, not after
     display = ProgressDisplay()
     try:
         return _fly(args, mission, config, display)
     finally:
         display.clear()
+
+
+def _check_writable(path: Path) -> None:
+    from qball_gcs.cli import UserError
+
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        existed = path.exists()
+        with path.open("ab"):
+            pass
+        if not existed:
+            path.unlink()
+    except OSError as exc:
+        raise UserError(f"--plot {path}: cannot write: {exc.strerror or exc}") from None
 
 
 def _fly(args, mission, config, display: ProgressDisplay) -> int:
@@ -222,7 +237,6 @@ def _plot(runner, mission, config, path: Path) -> Path:
         f"{mission.name}: {len(mission.legs)} leg(s) at {mission.altitude_m:g} m, "
         f"t_s = {first.settling_time_s:.2f} s ({first.binding or 'no limit'} binds)"
     )
-    path.parent.mkdir(parents=True, exist_ok=True)
     return plot_flight(
         runner.record, config.vehicle, path, title=title, t_origin_s=first.started_at_s,
         u_max=mission.limits.u_max, settling_time_s=first.settling_time_s,

@@ -353,3 +353,11 @@ def test_demo_ctrl_c_lands_and_stops_the_sitl():
         sock.settimeout(1.0)
         with pytest.raises(TimeoutError):
             sock.recv(4096)
+
+
+def test_demo_refuses_an_unwritable_plot_before_flying(tmp_path):
+    blocker = tmp_path / "file"
+    blocker.write_text("")
+    result = run_gcs(["demo", "--plot", str(blocker / "sub" / "x.png")], timeout_s=30)
+    assert_one_line(result, 2, "--plot")
+    assert "connected" not in result.stderr
