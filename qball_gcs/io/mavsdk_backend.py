@@ -289,10 +289,12 @@ class MavsdkStreamer(SetpointStreamer):
     def __init__(self, vehicle: MavsdkVehicle, params, kind: SetpointKind, rate_hz: float):
         super().__init__(vehicle, params, kind, rate_hz)
         self._pending = None
+        self.skipped = 0
 
     def send(self, sample, t_vehicle_s: float) -> None:
         if self._pending is not None and not self._pending.done():
-            return  # MAVSDK still busy with the last one: skip rather than queue stale setpoints
+            self.skipped += 1  # MAVSDK still busy with the last one: skip, do not queue stale ones
+            return
         self._pending = self.vehicle.send_setpoint(self.kind, sample, self.params)
 
 
@@ -303,13 +305,22 @@ def fly_with_mavsdk(url: LinkUrl, mission, config, args) -> int:
 
     _, events_path = open_session_log(args.log_dir, not args.no_log, tlog=False)
     events = EventLog(json_lines=args.json_events, file=events_path)
+    streamers: list[MavsdkStreamer] = []
+
+    def make_streamer(vehicle, params, m):
+        streamers.append(MavsdkStreamer(vehicle, params, m.setpoint, m.stream_rate_hz))
+        return streamers[0]
+
+    def stats() -> dict:
+        if not streamers:
+            return {}
+        return {"setpoints_sent": streamers[0].sent - streamers[0].skipped,
+                "setpoints_skipped": streamers[0].skipped}  # fmt: skip
+
     try:
         code, _ = fly_session(
             lambda: MavsdkVehicle.connect(url, args.timeout), mission, config, events, url=url,
-            on_exit=Mode(args.on_exit),
-            make_streamer=lambda v, params, m: MavsdkStreamer(
-                v, params, m.setpoint, m.stream_rate_hz
-            ),
+            on_exit=Mode(args.on_exit), make_streamer=make_streamer, stats=stats,
         )  # fmt: skip
         return code
     finally:
