@@ -15,10 +15,26 @@ import threading
 
 from qball_gcs.core.fault import FaultDetected, FaultIdentified
 from qball_gcs.core.params import VehicleParams
+from qball_gcs.core.planner import plan_leg
+from qball_gcs.core.replan import (
+    Decision,
+    DecisionAction,
+    FaultResponse,
+    HoldAction,
+    Phase,
+    ReplanSettings,
+    decide,
+)
+from qball_gcs.core.telemetry import ImuSample
 from qball_gcs.fdd import FaultPipeline
 from qball_gcs.fdd_settings import FddSettings
 
 _QUEUE_LIMIT = 20000
+_THIN_ABOVE = 300  # samples waiting: behind by a fraction of a second, start dropping IMU
+
+
+class FaultLanded(Exception):
+    """A rotor fault left no flyable plan: the vehicle was landed; the message says why."""
 
 
 class FaultSupervisor:
@@ -26,13 +42,19 @@ class FaultSupervisor:
         self.pipeline = FaultPipeline(params, settings=settings)
         self.events = events
         self.dropped = 0
+        self.thinned = 0
         self._samples: queue.Queue = queue.Queue(maxsize=_QUEUE_LIMIT)
         self._faults: queue.Queue = queue.Queue()
         self._running = False
         self._thread: threading.Thread | None = None
 
     def on_sample(self, sample) -> None:
-        """Vehicle listener: queue a telemetry sample (never blocks the receiver)."""
+        """Vehicle listener: queue a telemetry sample (never blocks the receiver). When the
+        estimator falls behind (a sped-up simulator, a slow machine) IMU samples are thinned
+        first: position, attitude and the rotor commands carry the fault."""
+        if isinstance(sample, ImuSample) and self._samples.qsize() > _THIN_ABOVE:
+            self.thinned += 1
+            return
         try:
             self._samples.put_nowait(sample)
         except queue.Full:
@@ -63,7 +85,12 @@ class FaultSupervisor:
                 sample = self._samples.get(timeout=0.1)
             except queue.Empty:
                 continue
-            for record in self.pipeline.feed(sample):
+            try:
+                records = self.pipeline.feed(sample)
+            except Exception as exc:  # a dead worker would fail silently: say so, then stop
+                self.events.emit("error", message=f"fault diagnosis stopped: {exc!r}")
+                raise
+            for record in records:
                 self._report(record)
 
     def _report(self, record: dict) -> None:
@@ -77,3 +104,89 @@ class FaultSupervisor:
                     record["rotor"], record["w"], record["sigma"], record["t_vehicle_s"]
                 )
             )
+
+
+class FaultReaction:
+    """Carries out the re-planning policy (core/replan.py) for a mission runner.
+
+    The runner calls `react(target, end_s)` while it waits out a leg; fault events from the
+    supervisor become a temporary hold, then a re-planned leg, a return home or a landing. It
+    returns the (possibly new) vehicle time at which the current leg is done.
+    """
+
+    def __init__(self, runner, supervisor: FaultSupervisor, settings, home):
+        self.runner = runner
+        self.supervisor = supervisor
+        self.settings = settings
+        self.replan = ReplanSettings(
+            hold_settling_s=settings.hold_settling_s,
+            on_infeasible=Decision(settings.on_infeasible.value),
+            mode=runner.mission.plan_mode,
+            max_settling_s=settings.max_settling_s,
+        )
+        # Re-planning is about rotor limits: without a u_max of its own the mission gets the
+        # motors' saturation, as for the take-off.
+        self.limits = runner.mission.limits.with_rotor_limit(runner.params.pwm_saturation)
+        self.response = FaultResponse(runner.params, self.limits, self.replan, home=home)
+        self.returning_home = False
+        self._held_since_s: float | None = None
+        self._pending = None  # a decision waiting for min_hold_s
+
+    def react(self, target, end_s: float) -> float:
+        for event in self.supervisor.poll():
+            pose, rate = self.runner.measured_state(target)
+            action = self.response.on_event(event, pose, rate, target)
+            if isinstance(action, HoldAction):
+                end_s = self._hold(action)
+            elif action is not None and action.plan is None:  # land: at once, no minimum hold
+                self.runner.events.emit("decision", decision="land", reason=action.reason)
+                self._land(action.reason)
+            elif action is not None:
+                self._pending = action
+        if self._held_since_s is None:
+            return end_s
+        held_s = self.runner.vehicle.clock.now() - self._held_since_s
+        if self._pending is not None and held_s >= self.settings.min_hold_s:
+            action, self._pending = self._pending, None
+            return self._decide(action, target)
+        if self.response.phase is Phase.HOLDING and held_s > self.settings.identify_timeout_s:
+            self._land(f"fault not identified within {self.settings.identify_timeout_s:g} s")
+        return end_s
+
+    def _hold(self, action) -> float:
+        t0 = self.runner.fly_trajectory(action.trajectory)
+        self._held_since_s = t0
+        self.runner.events.emit(
+            "hold_started", rotor=action.rotor, settling_time_s=action.trajectory.settling_time_s
+        )
+        return t0 + action.trajectory.settling_time_s
+
+    def _decide(self, identified: DecisionAction, target) -> float:
+        """Decide from where the vehicle is now (it has held since the identification)."""
+        runner = self.runner
+        pose, rate = runner.measured_state(target)
+        now = runner.vehicle.clock.now()
+        action = decide(
+            runner.params, self.limits, pose, rate, target, identified.loss, self.replan,
+            home=self.response.home, t_vehicle_s=now,
+        )  # fmt: skip
+        runner.events.emit("decision", decision=action.decision.value, reason=action.reason)
+        if action.decision is Decision.LAND:
+            self._land(action.reason)
+        goal = action.plan.trajectory.target
+        healthy = plan_leg(
+            runner.params, self.limits, pose, goal, start_rate=rate, mode=self.replan.mode
+        )
+        t0 = runner.fly_trajectory(action.plan.trajectory)
+        runner.events.emit(
+            "replanned", settling_time_s=action.plan.settling_time_s,
+            binding=action.plan.binding.limit if action.plan.binding else None,
+            healthy_settling_time_s=healthy.settling_time_s if healthy.feasible else None,
+            loss=list(action.loss), reason=f"fault: {action.decision.value}",
+        )  # fmt: skip
+        self.returning_home = action.decision is Decision.RETURN
+        return t0 + action.plan.settling_time_s + runner.mission.settle_s
+
+    def _land(self, reason: str):
+        self.runner.land()
+        raise FaultLanded(reason)

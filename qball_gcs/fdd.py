@@ -271,6 +271,7 @@ class FaultPipeline:
         self._monitor = FaultMonitor(self.monitor_tuning)
         self._armed: bool | None = None
         self._low_since_s: float | None = None
+        self._ground_z_m = math.inf  # lowest height seen while not estimating: the ground
         self._imu_index: int | None = None
         self._next_record_s = -math.inf
 
@@ -390,8 +391,19 @@ class FaultPipeline:
             return
         if self._armed is False or any(s.missing for s in self._streams.values()):
             return
-        if mean_pwm >= self.settings.airborne_start_fraction * self._hover_pwm:
+        if mean_pwm >= self.settings.airborne_start_fraction * self._hover_pwm and self._lifted():
             self._start(t_s, events)
+
+    def _lifted(self) -> bool:
+        """Clear of the ground: the model has no ground contact, so started while the vehicle
+        still sits on it (hover PWM is reached before lift-off) the estimate reads the ground's
+        support as lost thrust on every rotor."""
+        position = self._latest.get("position")
+        if position is None:
+            return False
+        z_m = position[1][2]
+        self._ground_z_m = min(self._ground_z_m, z_m)
+        return z_m - self._ground_z_m >= self.settings.airborne_min_height_m
 
     def _start(self, t_s: float, events: list) -> None:
         """A new estimator from the latest measurements (they must all be recent)."""

@@ -49,6 +49,9 @@ class FddSettings(BaseModel):
         0.3, ge=0, description="... and stops when it stays below this times hover PWM"
     )
     airborne_stop_hold_s: float = Field(1.0, ge=0, description="for this long (landed)")
+    airborne_min_height_m: float = Field(
+        0.1, ge=0, description="FDD starts only this far above the lowest height seen [m]"
+    )
     restored_after_s: float = Field(
         1.0, ge=0, description="a missing stream counts as back after this long without a gap"
     )

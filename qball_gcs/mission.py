@@ -30,6 +30,28 @@ class OnLinkReturn(StrEnum):
     LAND = "land"
 
 
+class OnFaultInfeasible(StrEnum):
+    LAND = "land"
+    RETURN = "return"  # home, when the damaged vehicle can still reach it
+
+
+class FaultSettings(BaseModel):
+    """What the service does about rotor faults (paper III.C-E): hold, identify, re-plan."""
+
+    model_config = ConfigDict(frozen=True, extra="forbid")
+
+    enabled: bool = Field(True, description="run fault diagnosis and the re-planning policy")
+    hold_settling_s: float = Field(900.0, gt=0.0, description="temporary trajectory's t_s [s]")
+    min_hold_s: float = Field(0.0, ge=0.0, description="hold at least this long [s]")
+    identify_timeout_s: float = Field(
+        30.0, gt=0.0, description="land if the fault is not identified within this [s]"
+    )
+    on_infeasible: OnFaultInfeasible = OnFaultInfeasible.LAND
+    max_settling_s: float | None = Field(
+        None, gt=0.0, description="endurance: a slower re-planned leg counts as infeasible [s]"
+    )
+
+
 class Leg(BaseModel):
     model_config = ConfigDict(frozen=True, extra="forbid")
 
@@ -49,9 +71,13 @@ class Mission(BaseModel):
     setpoint: SetpointKind = SetpointKind.POSITION
     stream_rate_hz: float = Field(50.0, ge=1.0, le=200.0)
     settle_s: float = Field(3.0, ge=0.0, description="hover after each leg's settling time [s]")
+    first_leg_at_s: float = Field(
+        0.0, ge=0.0, description="hover after take-off until this vehicle time [s since boot]"
+    )
     on_link_return: OnLinkReturn = OnLinkReturn.RESUME
     link_wait_s: float = Field(30.0, gt=0.0, description="how long to wait for a lost link [s]")
     limits: PlanningLimits = PlanningLimits()
+    faults: FaultSettings = FaultSettings()
     legs: list[Leg] = Field(min_length=1)
 
 

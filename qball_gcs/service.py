@@ -14,12 +14,12 @@ from dataclasses import dataclass, field
 
 from qball_gcs.config import VehicleConfig
 from qball_gcs.core import frames
-from qball_gcs.core.params import PlanningLimits
 from qball_gcs.core.planner import Plan, plan_leg
 from qball_gcs.core.reference import Trajectory
 from qball_gcs.core.settling import Mode as PlanMode
 from qball_gcs.core.telemetry import AttitudeSample, MotorOutputSample, PositionSample
 from qball_gcs.events import EventLog
+from qball_gcs.fault_supervisor import FaultReaction
 from qball_gcs.io.modes import Autopilot, Mode
 from qball_gcs.io.streamer import SetpointStreamer
 from qball_gcs.io.vehicle import Vehicle, VehicleError
@@ -89,13 +89,6 @@ def leg_target(leg: Leg, mission: Mission) -> Pose:
     return (x, y, altitude, -math.radians(leg.yaw_deg))
 
 
-def climb_limits(limits: PlanningLimits, pwm_saturation: float) -> PlanningLimits:
-    """Limits for the take-off: the mission's, with the motors' saturation if it sets no u_max."""
-    if limits.u_max is not None:
-        return limits
-    return limits.model_copy(update={"u_max": pwm_saturation})
-
-
 class MissionRunner:
     def __init__(
         self,
@@ -106,6 +99,7 @@ class MissionRunner:
         *,
         on_exit: Mode = Mode.LAND,
         streamer: SetpointStreamer | None = None,
+        faults=None,
     ):
         self.vehicle = vehicle
         self.mission = mission
@@ -118,6 +112,8 @@ class MissionRunner:
             vehicle, self.params, mission.setpoint, mission.stream_rate_hz
         )
         self._airborne = False
+        self.faults = faults  # a fault_supervisor.FaultSupervisor, or None
+        self._reaction = None
         vehicle.add_listener(self.record.listen)
 
     # --- planning ------------------------------------------------------------------------
@@ -127,7 +123,7 @@ class MissionRunner:
         limits = self.mission.limits
         mode = self.mission.plan_mode
         if climbing:  # z and yaw legs need the exact planner and a rotor limit
-            limits, mode = climb_limits(limits, self.params.pwm_saturation), PlanMode.EXACT
+            limits, mode = limits.with_rotor_limit(self.params.pwm_saturation), PlanMode.EXACT
         return plan_leg(self.params, limits, start, target, start_rate=start_rate, mode=mode)
 
     def preflight(self, home: Pose) -> list[Plan]:
@@ -154,9 +150,16 @@ class MissionRunner:
         self.events.emit(
             "preflight", legs=len(plans), settling_times_s=[p.settling_time_s for p in plans]
         )
+        if self.faults is not None:
+            base = (home[0], home[1], self.mission.altitude_m, home[3])
+            self._reaction = FaultReaction(self, self.faults, self.mission.faults, base)
         try:
             self._take_off(home, plans[0])
+            hover_s = self.mission.first_leg_at_s - self.vehicle.clock.now()
+            self._wait_vehicle_s(max(hover_s, 0.0), plans[0].trajectory.target)
             for leg in self.mission.legs:
+                if self._reaction is not None and self._reaction.returning_home:
+                    break  # a fault sent the vehicle home: land there
                 self._fly_leg(leg_target(leg, self.mission))
             self._land()
         except (Interrupted, KeyboardInterrupt):
@@ -218,6 +221,9 @@ class MissionRunner:
         )  # fmt: skip
         self.legs.append(report)
         self._wait_vehicle_s(plan.settling_time_s + self.mission.settle_s, target)
+        if self._reaction is not None and self._reaction.returning_home:
+            target = self.streamer.current()[0].target
+            report.target = target
         self.streamer.hold(target)
         report.error_m = self._error_m(target)
         report.peak_pitch_deg = self.record.peak_pitch_deg(t0, t0 + plan.settling_time_s)
@@ -225,6 +231,21 @@ class MissionRunner:
             "leg_done", leg=f"leg {number}", error_m=report.error_m,
             peak_pitch_deg=report.peak_pitch_deg,
         )  # fmt: skip
+
+    def fly_trajectory(self, trajectory: Trajectory) -> float:
+        """Stream `trajectory` from now on (a hold or a re-plan); returns its start, vehicle s."""
+        t0 = self.vehicle.clock.now()
+        self.streamer.follow(trajectory, t0)
+        self.record.segments.append((t0, trajectory))
+        return t0
+
+    def measured_state(self, target: Pose) -> tuple[Pose, Pose]:
+        """Measured (pose, rate) in the paper frame, heading kept at the target's."""
+        pose, rate = paper_state(self.vehicle.position())
+        return (*pose[:3], target[3]), rate
+
+    def land(self) -> None:
+        self._land()
 
     def _error_m(self, target: Pose) -> float:
         pose, _ = paper_state(self.vehicle.position())
@@ -262,6 +283,8 @@ class MissionRunner:
         while clock.now() < end:
             if watch_link and not self.vehicle.link_alive:
                 end = self._recover_link(target, end)
+            if self._reaction is not None and target is not None:
+                end = self._reaction.react(target, end)
             time.sleep(_POLL_S)
 
     def _recover_link(self, target: Pose | None, end: float) -> float:

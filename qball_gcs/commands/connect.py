@@ -1,7 +1,8 @@
 """`qball-gcs connect URL`: fly a mission over MAVLink, logging the session as it goes.
 
 Exit codes: 0 mission complete, 2 bad input or no vehicle, 3 mission infeasible (refused before
-arming), 4 link lost, 130 / 143 interrupted by Ctrl-C / SIGTERM (after the exit action).
+arming), 4 link lost, 5 landed after a rotor fault left no flyable plan, 130 / 143 interrupted
+by Ctrl-C / SIGTERM (after the exit action).
 """
 
 from __future__ import annotations
@@ -12,6 +13,7 @@ import time
 from pathlib import Path
 
 from qball_gcs.events import EventLog
+from qball_gcs.fault_supervisor import FaultLanded, FaultSupervisor
 from qball_gcs.io.link import Link, LinkError, parse_url
 from qball_gcs.io.modes import Mode
 from qball_gcs.io.tlog import TlogWriter
@@ -19,7 +21,7 @@ from qball_gcs.io.vehicle import Vehicle, VehicleError
 from qball_gcs.mission import load_mission
 from qball_gcs.service import Interrupted, LinkLost, MissionRefused, MissionRunner
 
-EXIT_OK, EXIT_USAGE, EXIT_INFEASIBLE, EXIT_LINK_LOST = 0, 2, 3, 4
+EXIT_OK, EXIT_USAGE, EXIT_INFEASIBLE, EXIT_LINK_LOST, EXIT_FAULT_LANDED = 0, 2, 3, 4, 5
 
 
 def add_parser(commands) -> None:
@@ -119,7 +121,7 @@ def fly_session(
     from qball_gcs.cli import UserError
 
     previous = signal.signal(signal.SIGTERM, _raise_interrupted)
-    vehicle = runner = None
+    vehicle = runner = supervisor = None
     try:
         vehicle = open_vehicle()
         events.attach_clock(vehicle.clock)
@@ -127,8 +129,12 @@ def fly_session(
                     system_id=vehicle.identity.system_id,
                     log=str(log) if log else None)  # fmt: skip
         streamer = make_streamer(vehicle, config.vehicle, mission) if make_streamer else None
+        if mission.faults.enabled:
+            supervisor = FaultSupervisor(config.vehicle, config.fdd, events)
+            vehicle.add_listener(supervisor.on_sample)
+            supervisor.start()
         runner = MissionRunner(vehicle, mission, config, events, on_exit=on_exit,
-                               streamer=streamer)  # fmt: skip
+                               streamer=streamer, faults=supervisor)  # fmt: skip
         legs = runner.run()
         events.emit("mission_complete", legs=[
             {"settling_time_s": leg.settling_time_s, "binding": leg.binding,
@@ -142,6 +148,9 @@ def fly_session(
     except LinkLost as exc:
         _report(events, f"link lost: {exc}")
         return EXIT_LINK_LOST, runner
+    except FaultLanded as exc:
+        _report(events, f"landed after a rotor fault: {exc}")
+        return EXIT_FAULT_LANDED, runner
     except (LinkError, VehicleError) as exc:
         raise UserError(str(exc)) from None
     except (Interrupted, KeyboardInterrupt) as exc:
@@ -150,6 +159,8 @@ def fly_session(
         return (143 if name == "SIGTERM" else 130), runner
     finally:
         signal.signal(signal.SIGTERM, previous)
+        if supervisor is not None:
+            supervisor.stop()
         if vehicle is not None:
             vehicle.close()
 

@@ -70,6 +70,11 @@ class PlanningLimits(_Frozen):
     rho_phi: float = Field(1.0, gt=0, le=1, description="safety factor on phi_max")
     rho_u: float = Field(1.0, gt=0, le=1, description="safety factor on u_max")
 
+    def with_rotor_limit(self, u_max: float) -> PlanningLimits:
+        """These limits, with u_max set if they have none (take-off, fault re-planning: legs
+        that only rotor limits can bound, so the motors' own saturation stands in)."""
+        return self if self.u_max is not None else self.model_copy(update={"u_max": u_max})
+
     @property
     def theta_max_rad(self) -> float | None:
         return None if self.theta_max_deg is None else math.radians(self.theta_max_deg)

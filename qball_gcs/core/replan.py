@@ -141,7 +141,20 @@ class FaultResponse:
             self.phase, self.rotor = Phase.HOLDING, event.rotor
             trajectory = hold_trajectory(pose, target, self.settings)
             return HoldAction(trajectory, event.rotor, event.t_vehicle_s)
-        if isinstance(event, FaultIdentified) and self.phase is not Phase.DECIDED:
+        if isinstance(event, FaultDetected) and self.phase is Phase.HOLDING:
+            if event.rotor != self.rotor:  # a second rotor while the first is being identified
+                self.phase = Phase.DECIDED
+                reason = (
+                    f"alarms on rotors {self.rotor} and {event.rotor} at once: the model no "
+                    "longer explains the vehicle (tumbling, or parameters that do not fit it)"
+                )
+                return DecisionAction(
+                    Decision.LAND, reason, None, tuple(self.loss), event.t_vehicle_s
+                )
+            return None
+        if isinstance(event, FaultIdentified) and self.phase is Phase.HOLDING:
+            if event.rotor != self.rotor:
+                return None  # the detected rotor is the one to identify
             self.loss[event.rotor - 1] = min(max(event.w, 0.0), 1.0)
             self.phase = Phase.DECIDED
             return decide(

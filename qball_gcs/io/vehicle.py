@@ -42,9 +42,9 @@ QBALL_SITL_UID_PREFIX = 0x51424C4C5834  # "QBLLX4": qball-sitl's AUTOPILOT_VERSI
 # What the estimator, the streamer and the mission logic read, at these rates [Hz].
 TELEMETRY_RATES_HZ = {
     "LOCAL_POSITION_NED": 50.0,
-    "ATTITUDE": 100.0,
+    "ATTITUDE": 50.0,
     "SERVO_OUTPUT_RAW": 50.0,
-    "HIGHRES_IMU": 100.0,
+    "HIGHRES_IMU": 50.0,
     "EXTENDED_SYS_STATE": 5.0,
     "SYS_STATUS": 2.0,
 }
@@ -257,7 +257,10 @@ class Vehicle:
             listener(sample)
 
     def _on_heartbeat(self, message) -> None:
-        self._codec.decode(message)
+        status = self._codec.decode(message)  # arming state: fault diagnosis reads it too
+        if status is not None:
+            for listener in self._listeners:
+                listener(status)
         self._last_heartbeat_wall = time.monotonic()
         self._custom_mode = message.custom_mode
         self._armed = bool(message.base_mode & 128)

@@ -34,7 +34,7 @@ def test_detection_holds_nearly_still_from_the_current_position(qball):
     moved = action.trajectory.at(30.0).position[0] - POSE[0]
     assert moved == pytest.approx(0.016 * (TARGET[0] - POSE[0]), rel=0.05)
     assert response.phase is Phase.HOLDING
-    assert response.on_event(FaultDetected(3, 31.7), POSE, RATE, TARGET) is None
+    assert response.on_event(FaultDetected(2, 31.7), POSE, RATE, TARGET) is None  # again: no news
 
 
 def test_identification_replans_no_faster_than_healthy(qball):
@@ -73,3 +73,13 @@ def test_return_home_when_the_target_takes_too_long(qball):
     assert "more than the 8 s allowed" in action.reason
     landing = decide(qball, LIMITS, pose, (0,) * 4, far, (0, 0.4, 0, 0), settings, home=None)
     assert landing.decision is Decision.LAND
+
+
+def test_a_second_rotor_alarm_while_holding_lands_at_once(qball):
+    response = FaultResponse(qball, LIMITS)
+    response.on_event(FaultDetected(2, 29.0), POSE, RATE, TARGET)
+    assert response.on_event(FaultIdentified(1, 0.44, 0.02, 29.5), POSE, RATE, TARGET) is None
+    action = response.on_event(FaultDetected(1, 29.1), POSE, RATE, TARGET)
+    assert action.decision is Decision.LAND and action.plan is None
+    assert "rotors 2 and 1" in action.reason
+    assert response.on_event(FaultIdentified(2, 0.4, 0.02, 30.0), POSE, RATE, TARGET) is None
