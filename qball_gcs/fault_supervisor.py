@@ -30,7 +30,7 @@ from qball_gcs.fdd import FaultPipeline
 from qball_gcs.fdd_settings import FddSettings
 
 _QUEUE_LIMIT = 20000
-_THIN_ABOVE = 300  # samples waiting: behind by a fraction of a second, start dropping IMU
+_THIN_ABOVE = 300  # samples waiting: behind by a fraction of a second, thin the IMU stream
 
 
 class FaultLanded(Exception):
@@ -38,11 +38,23 @@ class FaultLanded(Exception):
 
 
 class FaultSupervisor:
-    def __init__(self, params: VehicleParams, settings: FddSettings, events):
+    """The pipeline on a worker thread. It stands aside (and says so) while the vehicle's clock
+    runs faster than `max_speedup` times real time: a simulator sped up beyond what the
+    estimator can follow on this machine would have it starve the setpoint stream of CPU."""
+
+    def __init__(
+        self, params: VehicleParams, settings: FddSettings, events, *, clock=None,
+        max_speedup: float = 3.0,
+    ):  # fmt: skip
         self.pipeline = FaultPipeline(params, settings=settings)
         self.events = events
+        self.clock = clock
+        self.max_speedup = max_speedup
         self.dropped = 0
         self.thinned = 0
+        self.skipped = 0
+        self._imu_seen = 0
+        self._paused_reported = False
         self._samples: queue.Queue = queue.Queue(maxsize=_QUEUE_LIMIT)
         self._faults: queue.Queue = queue.Queue()
         self._running = False
@@ -52,9 +64,20 @@ class FaultSupervisor:
         """Vehicle listener: queue a telemetry sample (never blocks the receiver). When the
         estimator falls behind (a sped-up simulator, a slow machine) IMU samples are thinned
         first: position, attitude and the rotor commands carry the fault."""
-        if isinstance(sample, ImuSample) and self._samples.qsize() > _THIN_ABOVE:
-            self.thinned += 1
+        if self.clock is not None and self.clock.rate() > self.max_speedup:
+            self.skipped += 1
+            if not self._paused_reported:
+                self._paused_reported = True
+                self.events.emit(
+                    "fdd_paused", reason=f"the vehicle's clock runs {self.clock.rate():.1f} "
+                    f"times real time; fault diagnosis follows up to {self.max_speedup:g}",
+                )  # fmt: skip
             return
+        if isinstance(sample, ImuSample):
+            self._imu_seen += 1
+            if self._samples.qsize() > _THIN_ABOVE and self._imu_seen % 2:
+                self.thinned += 1
+                return
         try:
             self._samples.put_nowait(sample)
         except queue.Full:

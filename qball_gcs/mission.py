@@ -50,6 +50,9 @@ class FaultSettings(BaseModel):
     max_settling_s: float | None = Field(
         None, gt=0.0, description="endurance: a slower re-planned leg counts as infeasible [s]"
     )
+    max_speedup: float = Field(
+        3.0, gt=0.0, description="diagnosis stands aside on a simulator sped up beyond this"
+    )
 
 
 class Leg(BaseModel):

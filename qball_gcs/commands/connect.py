@@ -130,7 +130,10 @@ def fly_session(
                     log=str(log) if log else None)  # fmt: skip
         streamer = make_streamer(vehicle, config.vehicle, mission) if make_streamer else None
         if mission.faults.enabled:
-            supervisor = FaultSupervisor(config.vehicle, config.fdd, events)
+            supervisor = FaultSupervisor(
+                config.vehicle, config.fdd, events, clock=vehicle.clock,
+                max_speedup=mission.faults.max_speedup,
+            )  # fmt: skip
             vehicle.add_listener(supervisor.on_sample)
             supervisor.start()
         runner = MissionRunner(vehicle, mission, config, events, on_exit=on_exit,
