@@ -150,3 +150,18 @@ def _no_data(ax) -> None:
 def _first_time(record) -> float:
     stamps = [s.t_vehicle_s for s in (*record.positions[:1], *record.attitudes[:1])]
     return min(stamps, default=0.0)
+
+
+def effectiveness_panel(trace) -> Callable:
+    """A panel of 1 - w_i per rotor (as the paper's Fig 2(b)) from FaultPipeline.estimates()."""
+
+    def draw(ax, t_origin_s: float) -> None:
+        t = trace.t_vehicle_s - t_origin_s
+        for rotor in range(4):
+            ax.plot(t, 1.0 - trace.w[:, rotor], label=f"1 - w{rotor + 1}")
+        ax.set_ylim(0.0, 1.2)
+        ax.set_ylabel("effectiveness\n1 - w_i (UKF)")
+        ax.legend(loc="lower left", ncol=4, fontsize="small")
+        ax.grid(True, alpha=0.3)
+
+    return draw

@@ -48,3 +48,25 @@ def test_plot_writes_a_png(qball, tmp_path):
                        settling_time_s=5.46)  # fmt: skip
     assert path.read_bytes()[:4] == b"\x89PNG" and path.stat().st_size > 10_000
     assert math.isclose(qball.us_to_pwm(qball.pwm_to_us(0.0286)), 0.0286)
+
+
+def test_effectiveness_panel_draws_one_minus_w(qball, tmp_path):
+    import numpy as np
+
+    from qball_gcs.fdd import EstimateTrace
+    from qball_gcs.plots import effectiveness_panel
+
+    t = np.linspace(0.0, 10.0, 101)
+    w = np.zeros((101, 4))
+    w[t > 3.5, 1] = 0.4
+    panel = effectiveness_panel(EstimateTrace(t, w, np.full((101, 4), 0.01)))
+    from matplotlib.figure import Figure
+
+    ax = Figure().subplots()
+    panel(ax, 0.0)
+    rotor2 = ax.get_lines()[1].get_ydata()
+    assert rotor2[0] == 1.0 and rotor2[-1] == pytest.approx(0.6)
+    record = FlightRecord()
+    record.segments.append((0.0, Trajectory.between((0, 0, 0.3, 0), (-1.5, 0, 0.3, 0), 5.46)))
+    path = plot_flight(record, qball, tmp_path / "f2.png", extra_panels=(panel,))
+    assert path.read_bytes()[:4] == b"\x89PNG"

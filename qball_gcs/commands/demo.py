@@ -1,5 +1,8 @@
-"""`qball-gcs demo`: start the included SITL on a free loopback port, fly the paper's Fig 1(a)
-mission through the same MissionRunner as `connect`, show progress, plot, summarise.
+"""`qball-gcs demo`: start the included SITL on a free loopback port, fly one of the paper's
+experiments through the same MissionRunner as `connect`, show progress, plot, summarise.
+
+Scenarios: `fig1a` (the 1.5 m leg under a 10 deg pitch limit) and `fig2` (the same leg with rotor
+2 losing 40 % at 31.5 s: detection, hold, identification, re-plan; the plot adds 1 - w_i).
 
 The SITL runs in its own process group, so a Ctrl-C reaches only this process: the runner then
 commands its exit action (land) and the SITL is stopped afterwards, whatever happened.
@@ -16,11 +19,25 @@ import sys
 import tempfile
 import threading
 import time
+from dataclasses import dataclass
 from pathlib import Path
 
 from qball_gcs.commands.connect import EXIT_OK, fly_session, open_session_log
 
 _STATUS_PERIOD_S = 0.25
+
+
+@dataclass(frozen=True)
+class Scenario:
+    mission: str
+    speedup: float
+    sitl_args: tuple[str, ...] = ()
+
+
+SCENARIOS = {
+    "fig1a": Scenario("fig1a", 5.0),
+    "fig2": Scenario("fig2", 2.0, ("--config", "paper_fig1", "--fault", "2:0.4@31.5")),
+}
 _SITL_STOP_TIMEOUT_S = 5.0
 
 
@@ -31,11 +48,17 @@ def add_parser(commands) -> None:
         description="Start qball-sitl on a free loopback UDP port, fly a mission (Fig 1(a) by "
         "default) with streamed flatness setpoints, plot desired vs measured and print a summary.",
     )
-    parser.add_argument("--mission", default="fig1a", metavar="FILE", help="mission (fig1a)")
-    parser.add_argument("--speedup", type=float, default=5.0, help="SITL speed-up (default 5)")
+    parser.add_argument(
+        "--scenario", choices=sorted(SCENARIOS), default="fig1a", help="which experiment (fig1a)"
+    )
+    parser.add_argument("--mission", metavar="FILE", help="fly this mission instead")
+    parser.add_argument(
+        "--speedup", type=float, help="SITL speed-up (default 5; 2 for fig2, whose fault "
+        "diagnosis must keep up with the telemetry)",
+    )  # fmt: skip
     parser.add_argument("--style", choices=["px4", "ardupilot"], default="px4")
     parser.add_argument(
-        "--plot", type=Path, default=Path("demo_fig1a.png"), metavar="OUT", help="PNG to write"
+        "--plot", type=Path, metavar="OUT", help="PNG to write (default demo_SCENARIO.png)"
     )
     parser.add_argument("--log-dir", type=Path, help="also write the session tlog there")
     parser.add_argument("--json-events", action="store_true", help="events as JSON lines")
@@ -54,11 +77,11 @@ def free_udp_port(host: str = "127.0.0.1") -> int:
 class SitlProcess:
     """`qball-sitl` as a child process sending to one loopback port; always stopped by stop()."""
 
-    def __init__(self, port: int, speedup: float, style: str):
+    def __init__(self, port: int, speedup: float, style: str, extra: tuple[str, ...] = ()):
         self._stderr = tempfile.TemporaryFile(mode="w+")  # noqa: SIM115 (closed in stop)
         command = [
             sys.executable, "-m", "sitl.cli", "--speedup", f"{speedup:g}", "--style", style,
-            "--out", f"udpout:127.0.0.1:{port}",
+            "--out", f"udpout:127.0.0.1:{port}", *extra,
         ]  # fmt: skip
         self.proc = subprocess.Popen(
             command, stdout=subprocess.DEVNULL, stderr=self._stderr, start_new_session=True
@@ -141,11 +164,14 @@ def status_line(vehicle, events) -> str:
 def run(args) -> int:
     from qball_gcs.cli import UserError
 
+    scenario = SCENARIOS[args.scenario]
+    args.speedup = scenario.speedup if args.speedup is None else args.speedup
+    args.plot = args.plot or Path(f"demo_{args.scenario}.png")
     if not 0 < args.speedup <= 50:
         raise UserError(f"--speedup {args.speedup:g}: must be in (0, 50]")
     from qball_gcs.mission import load_mission
 
-    mission, config = load_mission(args.mission)
+    mission, config = load_mission(args.mission or scenario.mission)
     _check_writable(args.plot)  # before flying, not after
     display = ProgressDisplay()
     try:
@@ -178,7 +204,7 @@ def _fly(args, mission, config, display: ProgressDisplay) -> int:
     port = free_udp_port()
     url = parse_url(f"udpin:127.0.0.1:{port}")
     link = Link(url, tap=tap)  # listening before the SITL sends its first packet
-    sitl = SitlProcess(port, args.speedup, args.style)
+    sitl = SitlProcess(port, args.speedup, args.style, SCENARIOS[args.scenario].sitl_args)
     stop_status = threading.Event()
 
     def open_vehicle():
@@ -196,7 +222,7 @@ def _fly(args, mission, config, display: ProgressDisplay) -> int:
         display.clear()
         if code == EXIT_OK:
             plot_path = _plot(runner, mission, config, args.plot)
-            print(summary(runner.legs, mission, plot_path))
+            print(summary(runner.legs, mission, plot_path, events.history))
         return code
     finally:
         stop_status.set()
@@ -237,14 +263,23 @@ def _plot(runner, mission, config, path: Path) -> Path:
         f"{mission.name}: {len(mission.legs)} leg(s) at {mission.altitude_m:g} m, "
         f"t_s = {first.settling_time_s:.2f} s ({first.binding or 'no limit'} binds)"
     )
+    panels = ()
+    if runner.faults is not None and len(runner.faults.pipeline.estimates().t_vehicle_s):
+        from qball_gcs.plots import effectiveness_panel
+
+        panels = (effectiveness_panel(runner.faults.pipeline.estimates()),)
     return plot_flight(
         runner.record, config.vehicle, path, title=title, t_origin_s=first.started_at_s,
-        u_max=mission.limits.u_max, settling_time_s=first.settling_time_s,
+        u_max=mission.limits.u_max, settling_time_s=first.settling_time_s, extra_panels=panels,
     )  # fmt: skip
 
 
-def summary(legs, mission, plot_path: Path) -> str:
+def summary(legs, mission, plot_path: Path, history=()) -> str:
     lines = [f"{mission.name}: mission complete"]
+    for record in history:
+        if record["event"] in ("fault_detected", "fault_identified", "decision", "replanned"):
+            details = {k: v for k, v in record.items() if k not in ("event", "t_s")}
+            lines.append(f"  {record['event']}: {details}")
     for number, leg in enumerate(legs, 1):
         peak = f"{leg.peak_pitch_deg:.2f} deg" if leg.peak_pitch_deg is not None else "n/a"
         error = f"{leg.error_m * 100:.1f} cm" if leg.error_m is not None else "n/a"
