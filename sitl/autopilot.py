@@ -354,7 +354,9 @@ class Autopilot:
         north, east, _ = readings.position_ned_m
         down, self._takeoff_down_m = self._takeoff_down_m, None
         if self.mode is FlightMode.TAKEOFF:
-            self._set_mode(FlightMode.HOLD)
+            self._set_mode(FlightMode.HOLD)  # and hold the takeoff altitude, not where it is now
+            yaw = readings.attitude_rpy_rad[2]
+            self.sim.command_position((north, east, down), None, None, yaw)
         else:  # ArduCopter GUIDED holds the takeoff point until a new target arrives
             self._target = PositionTarget((north, east, down), None, None, None)
             self._last_setpoint_t_s = self.t_s

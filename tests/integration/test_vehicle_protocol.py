@@ -181,7 +181,9 @@ def test_px4_takeoff_to_amsl_altitude_then_hold(qball, client):
         takeoff_amsl_m = home.altitude / 1000.0 + 0.7  # MAVSDK sends AMSL in param7
         assert client.command(22, *[float("nan")] * 6, takeoff_amsl_m).result == ACCEPTED
         wait_until(lambda: server.autopilot.mode is FlightMode.HOLD, 20.0, "takeoff done", client)
-        assert abs(server.sim.sensors().position_ned_m[2] + 0.7) < 0.1
+        t_done = server.sim.t_s
+        wait_until(lambda: server.sim.t_s > t_done + 3.0, 10.0, "3 s of hold", client)
+        assert abs(server.sim.sensors().position_ned_m[2] + 0.7) < 0.05
         assert client.wait_for("EXTENDED_SYS_STATE").landed_state in (2, 3)  # in air / takeoff
 
 
