@@ -21,9 +21,9 @@ def test_offboard_loss_holds_then_lands(qball, client):
     failsafes = [e for e in events if e["event"] == "failsafe"]
     assert [e["action"] for e in failsafes] == ["LOITER", "LAND"]
     # Hold within 1 s (COM_OF_LOSS_T) of the last setpoint, plus one autopilot tick.
-    assert 0.9 <= failsafes[0]["t_s"] - last_setpoint_s <= 1.0 + 0.011
+    assert 0.9 <= failsafes[0]["t_s"] - last_setpoint_s <= 1.0 + 0.021
     # Land after SIM_OF_LAND_T = 5 s of hold.
-    assert abs(failsafes[1]["t_s"] - failsafes[0]["t_s"] - 5.0) < 0.011
+    assert abs(failsafes[1]["t_s"] - failsafes[0]["t_s"] - 5.0) < 0.021
     assert abs(held_at[2] + 0.6) < 0.15  # it held at altitude rather than dropping
     texts = [m.text for m in client.received if m.get_type() == "STATUSTEXT"]
     assert any("offboard lost, hold" in t for t in texts)

@@ -65,7 +65,14 @@ def test_px4_heartbeat_status_and_command_acks(qball, client):
         assert client.command(400, 1.0, nan, nan, nan, nan, nan, nan).result == ACCEPTED
         client.wait_for("HEARTBEAT", lambda m: m.base_mode & 128)
         assert client.wait_for("EXTENDED_SYS_STATE").landed_state == 1  # on the ground
+        imu = client.wait_for("HIGHRES_IMU")
+        assert abs(imu.zacc + qball.gravity_m_s2) < 0.5  # specific force FRD at rest: -g
         assert client.command(400, 0.0).result == ACCEPTED
+        # COMMAND_INT is answered like COMMAND_LONG (here DO_SET_MODE to PX4 Land)
+        client.send(mavlink.MAVLink_command_int_message(1, 1, 1, 176, 0, 0, 1, 4, 6, 0, 0, 0, 0))
+        ack = client.wait_for("COMMAND_ACK", lambda m: m.command == 176)
+        assert ack.result == ACCEPTED
+        client.wait_for("HEARTBEAT", lambda m: m.custom_mode == 0x06040000)
 
 
 def test_px4_parameters_bytewise(qball, client):
