@@ -13,24 +13,31 @@ from dataclasses import dataclass
 
 from qball_gcs.core.params import VehicleParams
 from sitl.events import EventLog
-from sitl.faults import N_ROTORS
+from sitl.fault_injection import FaultInjector
 from sitl.geo import amsl_m
+from sitl.mavconst import (
+    ACCEPTED,
+    CMD_COMPONENT_ARM_DISARM,
+    CMD_DO_SET_MODE,
+    CMD_INJECT_FAILURE,
+    CMD_NAV_LAND,
+    CMD_NAV_TAKEOFF,
+    DENIED,
+    FAILED,
+    LANDED_IN_AIR,
+    LANDED_LANDING,
+    LANDED_ON_GROUND,
+    LANDED_TAKEOFF,
+    SEVERITY_CRITICAL,
+    SEVERITY_INFO,
+    SEVERITY_WARNING,
+    TEMPORARILY_REJECTED,
+    UNSUPPORTED,
+)
 from sitl.modes import FlightMode, Style, decode_set_mode_command, mode_name, supports
 from sitl.params import ParamTable
 from sitl.setpoints import AttitudeTarget, PositionTarget
 
-# MAV_RESULT
-ACCEPTED, TEMPORARILY_REJECTED, DENIED, UNSUPPORTED, FAILED = 0, 1, 2, 3, 4
-# MAV_CMD
-CMD_NAV_LAND, CMD_NAV_TAKEOFF, CMD_DO_SET_MODE = 21, 22, 176
-CMD_COMPONENT_ARM_DISARM, CMD_INJECT_FAILURE = 400, 420
-# MAV_SEVERITY
-SEVERITY_CRITICAL, SEVERITY_WARNING, SEVERITY_NOTICE, SEVERITY_INFO = 2, 4, 5, 6
-# MAV_LANDED_STATE
-LANDED_ON_GROUND, LANDED_IN_AIR, LANDED_TAKEOFF, LANDED_LANDING = 1, 2, 3, 4
-
-FAILURE_UNIT_MOTOR = 101
-FAILURE_TYPE_OK, FAILURE_TYPE_OFF, FAILURE_TYPE_SLOW = 0, 1, 5
 FORCE_MAGIC = 21196  # param2 of COMPONENT_ARM_DISARM that forces it
 TAKEOFF_REACHED_M = 0.1
 
@@ -79,9 +86,8 @@ class Autopilot:
         self._takeoff_down_m: float | None = None
         self._failsafe_hold_since_s: float | None = None
         self._landed_since_s: float | None = None
-        self._engine_fail_mask = 0
+        self.faults = FaultInjector(sim, params, events, self.say)
         self._takeoff_alt_m: float | None = None  # from a PX4 NAV_TAKEOFF, for TAKEOFF mode
-        params.on_change(self._on_param)
 
     # ----- queries -------------------------------------------------------------------------
     @property
@@ -117,7 +123,7 @@ class Autopilot:
         if command_id == CMD_NAV_TAKEOFF:
             return self._takeoff_command(p[6])
         if command_id == CMD_INJECT_FAILURE:
-            return self._inject_failure(p[0], p[1], p[2], p[3])
+            return self.faults.inject_failure(p[0], p[1], p[2], p[3])
         return UNSUPPORTED
 
     def _arm_disarm(self, arm: float, force: float) -> int:
@@ -170,30 +176,6 @@ class Autopilot:
         if not _finite(altitude) or altitude <= 0.0:
             return DENIED
         self._start_takeoff(altitude)
-        return ACCEPTED
-
-    def _inject_failure(self, unit: float, kind: float, instance: float, loss: float) -> int:
-        if unit != FAILURE_UNIT_MOTOR:
-            return UNSUPPORTED
-        if self.params.get("SYS_FAILURE_EN") != 1:
-            self.say(SEVERITY_WARNING, "Failure injection disabled: SYS_FAILURE_EN=0")
-            return DENIED
-        if kind == FAILURE_TYPE_OK:
-            w = 0.0
-        elif kind == FAILURE_TYPE_OFF:
-            w = 1.0
-        elif kind == FAILURE_TYPE_SLOW:  # partial loss: param4 is the loss w in (0, 1]
-            if not (_finite(loss) and 0.0 < loss <= 1.0):
-                return DENIED
-            w = loss
-        else:
-            return UNSUPPORTED
-        instance = 0 if not _finite(instance) else int(instance)
-        if not 0 <= instance <= N_ROTORS:
-            return DENIED
-        rotors = range(1, N_ROTORS + 1) if instance == 0 else (instance,)
-        for rotor in rotors:
-            self.apply_fault(rotor, w, "inject_failure")
         return ACCEPTED
 
     # ----- setpoints ---------------------------------------------------------------------
@@ -305,28 +287,6 @@ class Autopilot:
         if not armed:
             self._takeoff_down_m = None
 
-    # ----- faults ------------------------------------------------------------------------
-    def apply_fault(self, rotor: int, w: float, source: str) -> None:
-        self.sim.set_rotor_loss(rotor, w)
-        self._report_fault(rotor, w, self.t_s, source)
-
-    def _report_fault(self, rotor: int, w: float, t_s: float, source: str) -> None:
-        self.events.emit("fault_injected", t_s, rotor=rotor, w=w, source=source)
-        self.say(SEVERITY_CRITICAL, f"Rotor {rotor} loss of effectiveness {w * 100:.0f} %")
-
-    def _on_param(self, name: str, value: float) -> None:
-        if name not in ("SIM_ENGINE_FAIL", "SIM_ENGINE_MUL"):
-            return
-        mask = int(self.params.get("SIM_ENGINE_FAIL"))
-        w = 1.0 - self.params.get("SIM_ENGINE_MUL")
-        for rotor in range(1, N_ROTORS + 1):
-            bit = 1 << (rotor - 1)
-            if mask & bit:
-                self.apply_fault(rotor, w, "sim_engine_fail")
-            elif self._engine_fail_mask & bit:
-                self.apply_fault(rotor, 0.0, "sim_engine_fail")
-        self._engine_fail_mask = mask
-
     # ----- the tick ----------------------------------------------------------------------
     def update(self, readings: Readings, dt_s: float) -> None:
         """Advance the autopilot's own logic to the simulation's current time."""
@@ -334,8 +294,7 @@ class Autopilot:
         if not self.home_set:
             self.home_ned_m, self.home_set = readings.position_ned_m, True
         t_s = self.t_s
-        for fault in self.sim.take_applied_faults():  # the schedule, applied at its exact step
-            self._report_fault(fault.rotor, fault.w, fault.t_s, "schedule")
+        self.faults.report_scheduled()
         if self._armed and not self.sim.armed:
             self._set_armed(False, "landed" if self.mode is FlightMode.LAND else "simulation")
         if not self._armed:

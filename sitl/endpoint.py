@@ -11,9 +11,10 @@ import math
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from sitl import telemetry
-from sitl.autopilot import ACCEPTED, DENIED, UNSUPPORTED, Autopilot
+from sitl.autopilot import Autopilot
 from sitl.clock import StreamSchedule
 from sitl.link import LinkStats, UdpLink
+from sitl.mavconst import ACCEPTED, DENIED, UNSUPPORTED
 from sitl.modes import decode_custom_mode
 from sitl.params import ParamError, ParamTable
 from sitl.setpoints import decode_attitude_target, decode_position_target

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import contextlib
 import os
 import queue
 import re
@@ -56,12 +57,16 @@ class MavproxyProcess:
         self.proc.stdin.flush()
 
     def stop(self) -> None:
+        """`exit`, then end of input, then SIGTERM, then SIGKILL: whatever ends it first."""
         try:
             if self.proc.poll() is None:
                 self.send("exit")
-                self.proc.wait(timeout=5)
+                self.proc.stdin.close()
+                self.proc.wait(timeout=1.0)
         except (OSError, subprocess.TimeoutExpired):
-            pass
+            self.proc.terminate()
+            with contextlib.suppress(subprocess.TimeoutExpired):
+                self.proc.wait(timeout=3.0)
         finally:
             if self.proc.poll() is None:
                 self.proc.kill()
