@@ -9,7 +9,9 @@ import time
 
 from mavsdk.asyncio import ComponentType, Configuration, Mavsdk
 from mavsdk.asyncio.plugins.action import ActionAsync
+from mavsdk.asyncio.plugins.failure import FailureAsync, FailureType, FailureUnit
 from mavsdk.asyncio.plugins.offboard import OffboardAsync, PositionNedYaw
+from mavsdk.asyncio.plugins.param import ParamAsync
 from mavsdk.asyncio.plugins.telemetry import FlightMode, TelemetryAsync
 
 from integration.conftest import running_sitl
@@ -92,7 +94,14 @@ async def _fly(port: int, server) -> dict:
             return not await telemetry.armed()
 
         await _wait(disarmed, 30.0, "disarm after landing")
-        return {"hold_errors": hold_errors, "mode": mode_during_hold}
+
+        # MAVSDK's Failure plugin, gated by SYS_FAILURE_EN (a PX4 int parameter, bytewise)
+        param = ParamAsync(system)
+        assert await param.get_param_int("SYS_FAILURE_EN") == 0
+        await param.set_param_int("SYS_FAILURE_EN", 1)
+        await FailureAsync(system).inject(FailureUnit.SYSTEM_MOTOR, FailureType.OFF, 3)
+        loss_after_inject = server.sim.rotor_loss
+        return {"hold_errors": hold_errors, "mode": mode_during_hold, "loss": loss_after_inject}
 
 
 def test_mavsdk_offboard_flight(qball):
@@ -105,3 +114,4 @@ def test_mavsdk_offboard_flight(qball):
     assert max(result["hold_errors"]) < 0.1
     assert abs(truth[0] - TARGET_NED[0]) < 0.15 and abs(truth[2]) < 0.05  # landed below target
     assert events.count("armed") == 2  # armed, then disarmed on touchdown
+    assert result["loss"] == (0.0, 0.0, 1.0, 0.0)

@@ -208,3 +208,18 @@ def test_attitude_target_in_offboard(qball, client):
             client.poll(0.05)
         assert server.sim.mode == "attitude"
         assert server.autopilot.mode is FlightMode.OFFBOARD
+
+
+def test_answers_whoever_talks_back(qball, client):
+    from integration.mavclient import MavClient
+
+    with running_sitl(qball, [client.port], speedup=4.0):
+        client.connect()
+        other = MavClient(system_id=254)
+        try:
+            other.peer = client.peer  # the vehicle's own port, learnt from its first datagram
+            other.send(mavlink.MAVLink_heartbeat_message(6, 8, 0, 0, 0, 3))
+            assert other.wait_for("HEARTBEAT", timeout_s=5.0).get_srcSystem() == 1
+            assert other.command(400, 1.0).result == ACCEPTED  # and it is heard
+        finally:
+            other.close()
