@@ -7,6 +7,7 @@ Flight decisions are the autopilot's (sitl/autopilot.py); this module only speak
 from __future__ import annotations
 
 import math
+import struct
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
@@ -22,6 +23,7 @@ from sitl.telemetry import TelemetryContext
 
 CMD_SET_MESSAGE_INTERVAL, CMD_GET_MESSAGE_INTERVAL = 511, 510
 CMD_REQUEST_MESSAGE, CMD_REQUEST_AUTOPILOT_CAPABILITIES = 512, 520
+MAX_INTERVAL_US = 2**31 - 1  # MESSAGE_INTERVAL.interval_us is an int32
 _IGNORED = frozenset({"HEARTBEAT", "REQUEST_DATA_STREAM", "MANUAL_CONTROL", "RADIO_STATUS"})
 
 
@@ -108,8 +110,17 @@ class Endpoint:
         if kind in _IGNORED or not self._for_us(message):
             return
         handler = self._handlers.get(kind)
-        if handler is not None:
+        if handler is None:
+            return
+        try:
             handler(message, link)
+        except (ValueError, OverflowError, struct.error):
+            # Field values no check above foresaw (the fuzz test finds none today): drop the
+            # message like a malformed frame rather than lose the vehicle.
+            link.stats.malformed += 1
+            link.stats.by_reason["invalid_fields"] = (
+                link.stats.by_reason.get("invalid_fields", 0) + 1
+            )
 
     def _ack(self, link: UdpLink, message, command: int, result: int) -> None:
         link.send(
@@ -149,6 +160,7 @@ class Endpoint:
             return
         if command == CMD_GET_MESSAGE_INTERVAL:
             msg_id = _as_msg_id(p[0])
+            msg_id = msg_id if msg_id is not None and msg_id <= 0xFFFF else None  # a uint16 field
             self._ack(link, message, command, ACCEPTED if msg_id is not None else DENIED)
             if msg_id is not None:
                 interval = self.schedule.interval_s(msg_id)
@@ -161,7 +173,7 @@ class Endpoint:
         msg_id = _as_msg_id(msg_param)
         if msg_id not in telemetry.BUILDERS or not math.isfinite(interval_param):
             return UNSUPPORTED
-        if interval_param > 0 and interval_param < 1000:  # faster than 1 kHz of simulated time
+        if 0 < interval_param < 1000 or interval_param > MAX_INTERVAL_US:  # > 1 kHz, or int32
             return DENIED
         self.schedule.set_interval(msg_id, interval_param, self.autopilot.t_s)
         return ACCEPTED

@@ -29,5 +29,8 @@ class EventLog:
         for listener in self._listeners:
             listener(record)
         if self._stream is not None:
-            self._stream.write(json.dumps(record, separators=(",", ":")) + "\n")
-            self._stream.flush()
+            try:
+                self._stream.write(json.dumps(record, separators=(",", ":")) + "\n")
+                self._stream.flush()
+            except (BrokenPipeError, ValueError):  # the reader went away: keep flying
+                self._stream = None

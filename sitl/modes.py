@@ -98,7 +98,7 @@ def supports(style: Style, mode: FlightMode) -> bool:
 
 def _as_int(value: float) -> int | None:
     """Command parameters arrive as floats, NaN when unused (PX4-style clients)."""
-    if value is None or math.isnan(value) or value < 0 or value != int(value):
+    if value is None or not math.isfinite(value) or value < 0 or value != int(value):
         return None
     return int(value)
 
