@@ -117,10 +117,7 @@ class Endpoint:
         except (ValueError, OverflowError, struct.error):
             # Field values no check above foresaw (the fuzz test finds none today): drop the
             # message like a malformed frame rather than lose the vehicle.
-            link.stats.malformed += 1
-            link.stats.by_reason["invalid_fields"] = (
-                link.stats.by_reason.get("invalid_fields", 0) + 1
-            )
+            link.count_malformed("invalid_fields")
 
     def _ack(self, link: UdpLink, message, command: int, result: int) -> None:
         link.send(

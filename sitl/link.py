@@ -170,7 +170,7 @@ class UdpLink:
         for message in parsed:
             self._classify(message, good)
         if self.mav.buf_len() > 0:  # a frame cut short at the end of the datagram
-            self._count_malformed("truncated")
+            self.count_malformed("truncated")
         self._reset_parser()
         return good
 
@@ -179,7 +179,7 @@ class UdpLink:
             if "signature" in str(message.reason):
                 self.stats.unsigned_rejected += 1
             else:
-                self._count_malformed(str(message.reason).split(" ")[0])
+                self.count_malformed(str(message.reason).split(" ")[0])
         elif isinstance(message, mavlink.MAVLink_unknown):
             self.stats.unknown += 1
         elif (message.get_srcSystem(), message.get_srcComponent()) == self.own_ids:
@@ -188,7 +188,7 @@ class UdpLink:
             self.stats.received += 1
             good.append(message)
 
-    def _count_malformed(self, reason: str) -> None:
+    def count_malformed(self, reason: str) -> None:
         self.stats.malformed += 1
         self.stats.by_reason[reason] = self.stats.by_reason.get(reason, 0) + 1
 
