@@ -66,13 +66,11 @@ class Autopilot:
         params: ParamTable,
         events: EventLog,
     ):
-        self.sim, self.vehicle, self.style, self.params, self.events = (
-            sim,
-            vehicle,
-            style,
-            params,
-            events,
-        )
+        self.sim = sim
+        self.vehicle = vehicle
+        self.style = style
+        self.params = params
+        self.events = events
         self.mode = FlightMode.MANUAL
         self.statustexts: deque[tuple[int, str]] = deque(maxlen=32)
         self.readings = Readings((0.0, 0.0, 0.0), (0.0, 0.0, 0.0), (0.0, 0.0, 0.0))
