@@ -1,5 +1,5 @@
 """End to end: `qball-gcs connect` flies the Fig 1(a) mission on `qball-sitl`, both as users
-run them (two processes, loopback UDP, the vehicle at speed-up 4)."""
+run them (two processes, loopback UDP, the vehicle at speed-up 4), in both styles."""
 
 from __future__ import annotations
 
@@ -7,13 +7,17 @@ import json
 import subprocess
 import sys
 
+import pytest
+
 from tests.integration.ports import free_udp_port
 from tests.integration.sitl_runner import sitl_process
 
 
-def test_qball_gcs_flies_fig1a_on_qball_sitl():
+@pytest.mark.parametrize("style, offboard_mode", [("px4", "OFFBOARD"), ("ardupilot", "GUIDED")])
+def test_qball_gcs_flies_fig1a_on_qball_sitl(style, offboard_mode):
     port = free_udp_port()
-    with sitl_process(["--speedup", "4", "--out", f"udpout:127.0.0.1:{port}"]) as sitl:
+    args = ["--style", style, "--speedup", "4", "--out", f"udpout:127.0.0.1:{port}"]
+    with sitl_process(args) as sitl:
         gcs = subprocess.run(
             [
                 sys.executable, "-m", "qball_gcs.cli", "connect", f"udp:127.0.0.1:{port}",
@@ -28,5 +32,5 @@ def test_qball_gcs_flies_fig1a_on_qball_sitl():
     assert done and all(leg["error_m"] < 0.05 for leg in done[0]["legs"])
     assert done[0]["bad_packets"] == 0
     modes = [e["mode"] for e in sitl_events if e["event"] == "mode"]
-    assert "OFFBOARD" in modes and modes[-1] == "LAND"
+    assert offboard_mode in modes and modes[-1] == "LAND"
     assert [e["armed"] for e in sitl_events if e["event"] == "armed"] == [True, False]
