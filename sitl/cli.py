@@ -101,18 +101,19 @@ def _describe(server: SitlServer) -> list[dict]:
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     events = EventLog.to_stdout() if args.json_events else EventLog()
-    try:
-        server = make_server(args, events)
-    except UsageError as exc:
-        print(f"qball-sitl: {exc}", file=sys.stderr)
-        return 2
     stop = threading.Event()
 
     def request_stop(_signum, _frame):
         stop.set()
 
+    # Before the (slow) set-up, so that an early Ctrl-C ends cleanly too.
     signal.signal(signal.SIGINT, request_stop)
     signal.signal(signal.SIGTERM, request_stop)
+    try:
+        server = make_server(args, events)
+    except UsageError as exc:
+        print(f"qball-sitl: {exc}", file=sys.stderr)
+        return 2
     links = _describe(server)
     events.emit("started", 0.0, style=args.style, speedup=args.speedup, links=links)
     where = ", ".join(f"{item['url']} (from port {item['local_port']})" for item in links)
