@@ -9,10 +9,11 @@ import argparse
 import sys
 
 from qball_gcs import __version__
-from qball_gcs.commands import connect, plan
+from qball_gcs.commands import connect, demo, plan
 from qball_gcs.config import ConfigError
 from qball_gcs.core.settling import PlanningError
 from qball_gcs.replay_cli import add_replay_command
+from qball_gcs.replay_fdd import fdd_pipeline_factory
 
 EXIT_OK, EXIT_USAGE, EXIT_INFEASIBLE = 0, 2, 3
 
@@ -39,7 +40,8 @@ def build_parser() -> argparse.ArgumentParser:
     commands.required = True
     plan.add_parser(commands)
     connect.add_parser(commands)
-    add_replay_command(commands)
+    demo.add_parser(commands)
+    add_replay_command(commands, pipeline_factory=fdd_pipeline_factory)
     return parser
 
 
@@ -57,4 +59,8 @@ def main(argv: list[str] | None = None) -> int:
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    # Run the imported module's main, not this __main__ copy: the commands raise
+    # qball_gcs.cli.UserError, which must be the class main() catches.
+    from qball_gcs.cli import main as imported_main
+
+    sys.exit(imported_main())
