@@ -2,7 +2,10 @@
 
 import pytest
 
-from tests.integration.mavclient import MavClient
+from integration.mavclient import MavClient
+from integration.sitl_runner import SitlProcess, running_sitl, sitl_process
+
+__all__ = ["SitlProcess", "running_sitl", "sitl_process"]  # some tests import them from here
 
 
 @pytest.fixture

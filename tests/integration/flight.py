@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import time
 
-from tests.integration.mavclient import MavClient, SetpointStreamer
+from integration.mavclient import MavClient, SetpointStreamer
 
 CMD_ARM, CMD_SET_MODE = 400, 176
 PX4_OFFBOARD = (1.0, 6.0, 0.0)  # DO_SET_MODE params: custom bit, main 6, sub 0

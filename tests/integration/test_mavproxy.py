@@ -5,10 +5,10 @@ from __future__ import annotations
 
 import time
 
+from integration.mavproxy_driver import MavproxyProcess
+from integration.ports import free_udp_port
+from integration.sitl_runner import running_sitl
 from sitl.modes import FlightMode, Style
-from tests.integration.mavproxy_driver import MavproxyProcess
-from tests.integration.ports import free_udp_port
-from tests.integration.sitl_runner import running_sitl
 
 
 def _wait_until(predicate, timeout_s: float, what: str) -> None:

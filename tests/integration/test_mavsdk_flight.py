@@ -14,8 +14,8 @@ from mavsdk.asyncio.plugins.offboard import OffboardAsync, PositionNedYaw
 from mavsdk.asyncio.plugins.param import ParamAsync
 from mavsdk.asyncio.plugins.telemetry import FlightMode, TelemetryAsync
 
-from tests.integration.ports import free_udp_port
-from tests.integration.sitl_runner import running_sitl
+from integration.ports import free_udp_port
+from integration.sitl_runner import running_sitl
 
 TARGET_NED = (1.5, 0.0, -0.3)
 SPEEDUP = 4.0

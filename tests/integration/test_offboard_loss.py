@@ -3,9 +3,9 @@
 
 from __future__ import annotations
 
+from integration.flight import px4_offboard_hover, wait_until
+from integration.sitl_runner import running_sitl
 from sitl.modes import FlightMode
-from tests.integration.flight import px4_offboard_hover, wait_until
-from tests.integration.sitl_runner import running_sitl
 
 
 def test_offboard_loss_holds_then_lands(qball, client):

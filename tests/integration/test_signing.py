@@ -9,7 +9,7 @@ import time
 import pytest
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
-from tests.integration.sitl_runner import running_sitl
+from integration.sitl_runner import running_sitl
 
 KEY = hashlib.sha256(b"qball test passphrase").digest()  # MAVProxy's key derivation
 

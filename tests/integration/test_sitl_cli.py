@@ -10,9 +10,9 @@ import sys
 import pytest
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
-from tests.integration.mavclient import MavClient
-from tests.integration.ports import free_udp_port
-from tests.integration.sitl_runner import SitlProcess, sitl_process
+from integration.mavclient import MavClient
+from integration.ports import free_udp_port
+from integration.sitl_runner import SitlProcess, sitl_process
 
 
 @pytest.mark.parametrize(

@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import statistics
 
-from tests.integration.sitl_runner import sitl_process
+from integration.sitl_runner import sitl_process
 
 LOCAL_POSITION_NED, SERVO_OUTPUT_RAW = 32, 36
 CMD_SET_MESSAGE_INTERVAL, CMD_GET_MESSAGE_INTERVAL = 511, 510

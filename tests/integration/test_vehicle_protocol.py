@@ -10,9 +10,9 @@ import pytest
 from pymavlink import mavutil
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
+from integration.flight import px4_offboard_hover, wait_until
+from integration.sitl_runner import running_sitl
 from sitl.modes import FlightMode, Style
-from tests.integration.flight import px4_offboard_hover, wait_until
-from tests.integration.sitl_runner import running_sitl
 
 ACCEPTED, TEMPORARILY_REJECTED, DENIED, UNSUPPORTED, FAILED = 0, 1, 2, 3, 4
 PREARM_AND_VISION = (
@@ -211,7 +211,7 @@ def test_attitude_target_in_offboard(qball, client):
 
 
 def test_answers_whoever_talks_back(qball, client):
-    from tests.integration.mavclient import MavClient
+    from integration.mavclient import MavClient
 
     with running_sitl(qball, [client.port], speedup=4.0):
         client.connect()
