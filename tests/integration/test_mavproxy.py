@@ -5,9 +5,9 @@ from __future__ import annotations
 
 import time
 
-from integration.conftest import running_sitl
 from integration.mavproxy_driver import MavproxyProcess
 from integration.ports import free_udp_port
+from integration.sitl_runner import running_sitl
 from sitl.modes import FlightMode, Style
 
 

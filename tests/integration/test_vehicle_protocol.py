@@ -10,8 +10,8 @@ import pytest
 from pymavlink import mavutil
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
-from integration.conftest import running_sitl
 from integration.flight import px4_offboard_hover, wait_until
+from integration.sitl_runner import running_sitl
 from sitl.modes import FlightMode, Style
 
 ACCEPTED, TEMPORARILY_REJECTED, DENIED, UNSUPPORTED, FAILED = 0, 1, 2, 3, 4
@@ -65,7 +65,14 @@ def test_px4_heartbeat_status_and_command_acks(qball, client):
         assert client.command(400, 1.0, nan, nan, nan, nan, nan, nan).result == ACCEPTED
         client.wait_for("HEARTBEAT", lambda m: m.base_mode & 128)
         assert client.wait_for("EXTENDED_SYS_STATE").landed_state == 1  # on the ground
+        imu = client.wait_for("HIGHRES_IMU")
+        assert abs(imu.zacc + qball.gravity_m_s2) < 0.5  # specific force FRD at rest: -g
         assert client.command(400, 0.0).result == ACCEPTED
+        # COMMAND_INT is answered like COMMAND_LONG (here DO_SET_MODE to PX4 Land)
+        client.send(mavlink.MAVLink_command_int_message(1, 1, 1, 176, 0, 0, 1, 4, 6, 0, 0, 0, 0))
+        ack = client.wait_for("COMMAND_ACK", lambda m: m.command == 176)
+        assert ack.result == ACCEPTED
+        client.wait_for("HEARTBEAT", lambda m: m.custom_mode == 0x06040000)
 
 
 def test_px4_parameters_bytewise(qball, client):
@@ -181,7 +188,9 @@ def test_px4_takeoff_to_amsl_altitude_then_hold(qball, client):
         takeoff_amsl_m = home.altitude / 1000.0 + 0.7  # MAVSDK sends AMSL in param7
         assert client.command(22, *[float("nan")] * 6, takeoff_amsl_m).result == ACCEPTED
         wait_until(lambda: server.autopilot.mode is FlightMode.HOLD, 20.0, "takeoff done", client)
-        assert abs(server.sim.sensors().position_ned_m[2] + 0.7) < 0.1
+        t_done = server.sim.t_s
+        wait_until(lambda: server.sim.t_s > t_done + 3.0, 10.0, "3 s of hold", client)
+        assert abs(server.sim.sensors().position_ned_m[2] + 0.7) < 0.05
         assert client.wait_for("EXTENDED_SYS_STATE").landed_state in (2, 3)  # in air / takeoff
 
 
@@ -199,3 +208,18 @@ def test_attitude_target_in_offboard(qball, client):
             client.poll(0.05)
         assert server.sim.mode == "attitude"
         assert server.autopilot.mode is FlightMode.OFFBOARD
+
+
+def test_answers_whoever_talks_back(qball, client):
+    from integration.mavclient import MavClient
+
+    with running_sitl(qball, [client.port], speedup=4.0):
+        client.connect()
+        other = MavClient(system_id=254)
+        try:
+            other.peer = client.peer  # the vehicle's own port, learnt from its first datagram
+            other.send(mavlink.MAVLink_heartbeat_message(6, 8, 0, 0, 0, 3))
+            assert other.wait_for("HEARTBEAT", timeout_s=5.0).get_srcSystem() == 1
+            assert other.command(400, 1.0).result == ACCEPTED  # and it is heard
+        finally:
+            other.close()
