@@ -251,6 +251,7 @@ def limiting_frequency(constraint: Constraint) -> float:
 
 
 _HIGHEST_OMEGA = C_EXACT / _SHORTEST_PLAN_S
+_NEGLIGIBLE = 1e-9  # m, m/s, rad: below this a leg is already there (and w would overflow)
 _ROUNDING = 1e-12  # relative: what a closed-form root may be off by in floating point
 _GROWTH = 1.25  # small steps, so that a brief excursion over the limit is not stepped over
 
@@ -282,7 +283,7 @@ def settling_time_exact(
     bad = hover_check(vehicle, limits, loss, c)
     if bad is not None:
         return bad
-    moving = any(distances) or any(start_rates)
+    moving = any(abs(d) > _NEGLIGIBLE for d in (*distances, *start_rates))
     constraints = build_constraints(vehicle, limits, distances, start_rates, loss)
     if not moving or not constraints:
         return _nothing_to_limit(moving, c)

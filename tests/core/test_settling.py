@@ -200,3 +200,13 @@ def test_no_motion_is_a_zero_plan(qball):
 def test_paper_mode_refuses_z_motion(qball):
     with pytest.raises(PlanningError, match="exact mode"):
         plan_leg(qball, FIG1A, (0, 0, 0, 0), (1.0, 0, 0.5, 0), mode=Mode.PAPER)
+
+
+def test_negligible_motion_is_already_there(qball):
+    """A start velocity of 3e-177 m/s (found by hypothesis) would need t_s = 2e-59 s: below a
+    nanometre or a nanometre per second a leg is treated as done, with a hold at the target."""
+    limits = PlanningLimits(theta_max_deg=3.0, u_max=0.046875)
+    result = settling_time_exact(qball, limits, (0.0, 0.0, 0.0, 0.0), (3.2e-177, 0.0, 0.0, 0.0))
+    assert result.feasible and result.settling_time_s == 0.0
+    plan = plan_leg(qball, limits, (1.0, 0, 0.3, 0), (1.0, 0, 0.3, 0))
+    assert plan.settling_time_s == 0.0 and plan.trajectory.at(5.0).position == (1.0, 0, 0.3, 0)

@@ -248,7 +248,10 @@ def test_link_loss_then_resume_or_land(tmp_path, on_return):
     if on_return == "resume":
         assert code == 0, stderr
         assert "replanned" in kinds and kinds[-1] == "mission_complete"
-        assert gcs.named("leg_done")[0]["error_m"] <= 0.05
+        assert gcs.named("leg_done")[0]["error_m"] <= 0.05, [
+            (e["event"], e["t_vehicle_s"], e.get("mode"), e.get("settling_time_s"))
+            for e in gcs.events[-12:]
+        ]
     else:
         assert code == 4, stderr
         assert "landed" in kinds and "mission_complete" not in kinds
