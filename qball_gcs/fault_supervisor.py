@@ -64,7 +64,9 @@ class FaultSupervisor:
         """Vehicle listener: queue a telemetry sample (never blocks the receiver). When the
         estimator falls behind (a sped-up simulator, a slow machine) IMU samples are thinned
         first: position, attitude and the rotor commands carry the fault."""
-        if self.clock is not None and self.clock.rate() > self.max_speedup:
+        if self._paused_reported or (
+            self.clock is not None and self.clock.rate() > self.max_speedup
+        ):  # sticky: after a pause of the vehicle the rate estimate starts again from 1
             self.skipped += 1
             if not self._paused_reported:
                 self._paused_reported = True

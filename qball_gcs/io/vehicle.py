@@ -79,7 +79,7 @@ class Vehicle:
         self._lock = threading.Condition()
         self._latest: dict[type, object] = {}
         self._acks: dict[int, int] = {}
-        self._last_heartbeat_wall = time.monotonic()
+        self._last_heard_wall = time.monotonic()
         self._custom_mode = 0
         self._armed = False
         self._landed_state = 0
@@ -132,7 +132,11 @@ class Vehicle:
 
     @property
     def link_alive(self) -> bool:
-        return time.monotonic() - self._last_heartbeat_wall < self.heartbeat_timeout_s
+        """Heard from the vehicle within heartbeat_timeout_s. Any message counts, not only
+        heartbeats: after an outage the link is back with the first position (50 Hz), not a
+        second later with the next heartbeat, which may be too late for the vehicle's own
+        offboard-loss timer."""
+        return time.monotonic() - self._last_heard_wall < self.heartbeat_timeout_s
 
     @property
     def armed(self) -> bool:
@@ -231,6 +235,7 @@ class Vehicle:
                 continue
             if message.get_srcSystem() != self.identity.system_id:
                 continue
+            self._last_heard_wall = time.monotonic()
             with self._lock:
                 self._dispatch(message)
                 self._lock.notify_all()
@@ -261,7 +266,6 @@ class Vehicle:
         if status is not None:
             for listener in self._listeners:
                 listener(status)
-        self._last_heartbeat_wall = time.monotonic()
         self._custom_mode = message.custom_mode
         self._armed = bool(message.base_mode & 128)
 
