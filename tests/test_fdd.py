@@ -1,0 +1,168 @@
+"""The fault-diagnosis pipeline on NED telemetry from closed-loop flights with a known injected
+rotor loss (the oracle), in the order, frames and units the codec delivers."""
+
+import math
+import random
+
+import numpy as np
+import pytest
+from scipy.spatial.transform import Rotation
+
+from qball_gcs.core.telemetry import AttitudeSample, MotorOutputSample, PositionSample
+from qball_gcs.fdd import FaultPipeline
+from qball_gcs.fdd_settings import FddSettings
+from tests.core.closed_loop import Scenario, flyable_vehicle, simulate
+from tests.fdd_telemetry import status, telemetry_samples, without
+
+T_FAULT_S = 5.0
+BOOT_S = 100.0  # vehicle clock at the start of the flight
+X_QUAD = FddSettings(motor_outputs=(4, 3, 2, 1), frame_yaw_offset_deg=45.0)
+
+
+@pytest.fixture(scope="module")
+def vehicle(qball):
+    return flyable_vehicle(qball)
+
+
+@pytest.fixture(scope="module")
+def rotor2_run(vehicle):
+    """10.5 s of hover at 100 Hz, rotor 2 losing 40 % at 5 s."""
+    sc = Scenario(duration_s=10.5, fault_rotor=2, fault_w=0.4, fault_t_s=T_FAULT_S, seed=2)
+    return simulate(vehicle, sc)
+
+
+def of(events, name):
+    return [e for e in events if e["event"] == name]
+
+
+def assert_rotor2_diagnosed(events, motor_output=2):
+    detected, identified = of(events, "fault_detected"), of(events, "fault_identified")
+    assert [e["rotor"] for e in detected] == [2], "alarm on another rotor"
+    assert [e["rotor"] for e in identified] == [2]
+    t_fault = BOOT_S + T_FAULT_S
+    assert t_fault <= detected[0]["t_vehicle_s"] <= t_fault + 0.5
+    assert identified[0]["t_vehicle_s"] <= t_fault + 5.0
+    assert identified[0]["w"] == pytest.approx(0.40, abs=0.05)
+    assert detected[0]["motor_output"] == identified[0]["motor_output"] == motor_output
+
+
+def test_rotor_loss_is_diagnosed_from_ned_telemetry(vehicle, rotor2_run):
+    samples = telemetry_samples(rotor2_run, vehicle, boot_s=BOOT_S)
+    pipeline = FaultPipeline(vehicle)
+    events = pipeline.feed_all(samples)
+    assert_rotor2_diagnosed(events)
+    assert of(events, "fdd_started")[0]["t_vehicle_s"] == pytest.approx(BOOT_S, abs=0.02)
+    assert not of(events, "stream_missing") and not of(events, "fdd_stopped")
+    # the recorded estimates: 10 Hz, w2 at 0.4 once settled, the others healthy
+    trace = pipeline.estimates()
+    assert np.all(np.diff(trace.t_vehicle_s) >= 0.1 - 1e-9)
+    assert len(trace.t_vehicle_s) == pytest.approx(105, abs=2)
+    settled = trace.t_vehicle_s > BOOT_S + T_FAULT_S + 2.0
+    assert np.abs(trace.w[settled, 1] - 0.4).max() < 0.05
+    assert np.abs(trace.w[settled][:, [0, 2, 3]]).max() < 0.1
+    assert np.all(trace.sigma > 0)
+
+
+def test_x_frame_and_autopilot_motor_order(vehicle, rotor2_run):
+    """The same flight reported by an X-frame vehicle (body turned 45 deg from the model's,
+    outputs in ArduPilot / PX4 quad-X order): model rotor 2 is output 3."""
+    samples = telemetry_samples(
+        rotor2_run, vehicle, boot_s=BOOT_S, motor_outputs=(4, 3, 2, 1), frame_yaw_offset_deg=45.0
+    )
+    assert_rotor2_diagnosed(FaultPipeline(vehicle, settings=X_QUAD).feed_all(samples), 3)
+    # read as a plus frame in output order, the same telemetry blames the wrong rotors
+    wrong = FaultPipeline(vehicle).feed_all(samples)
+    assert [e["rotor"] for e in of(wrong, "fault_detected")] != [2]
+
+
+def test_frame_turn_matches_an_independent_rotation(vehicle):
+    pipeline = FaultPipeline(vehicle, settings=X_QUAD)
+    rng = np.random.default_rng(1)
+    for roll, pitch, yaw in rng.uniform(-0.6, 0.6, (20, 3)):
+        t, _, (phi, theta, psi, *_) = pipeline._convert(
+            AttitudeSample(1.0, roll, pitch, yaw, 0, 0, 0)
+        )
+        # vehicle body in NED, turned -45 deg about body down = +45 deg about body up (paper)
+        body = Rotation.from_euler("ZYX", [yaw, pitch, roll]) * Rotation.from_euler("z", -45, True)
+        want_yaw, want_pitch, want_roll = body.as_euler("ZYX")
+        assert (phi, -theta) == pytest.approx((want_roll, want_pitch), abs=1e-9)
+        assert math.remainder(-psi - want_yaw, 2 * math.pi) == pytest.approx(0, abs=1e-9)
+
+
+def test_microseconds_map_through_the_esc_mapping(vehicle):
+    pipeline = FaultPipeline(vehicle, settings=X_QUAD)
+    us = (1100.0, 1200.0, 1300.0, 1400.0, 1500.0, 1600.0)
+    _, kind, pwm = pipeline._convert(MotorOutputSample(2.0, us))
+    assert kind == "pwm"
+    assert pwm == pytest.approx([vehicle.us_to_pwm(us[i - 1]) for i in (4, 3, 2, 1)])
+    assert pipeline._convert(MotorOutputSample(2.0, us[:3])) is None  # too few outputs
+    assert pipeline._convert(MotorOutputSample(2.0, us, port=1)) is None  # outputs 17..32
+
+
+def test_streams_out_of_order_and_duplicated_give_the_same_diagnosis(vehicle, rotor2_run):
+    """Swap neighbours up to 30 ms apart and repeat 5 % of the samples, as a lossy link and a
+    log of two links would: the reorder window puts them back."""
+    samples = telemetry_samples(rotor2_run, vehicle, boot_s=BOOT_S)
+    rng = random.Random(3)
+    for i in range(0, len(samples) - 12, 7):
+        j = i + rng.randrange(1, 12)
+        if abs(samples[j].t_vehicle_s - samples[i].t_vehicle_s) <= 0.03:
+            samples[i], samples[j] = samples[j], samples[i]
+    for i in sorted(rng.sample(range(len(samples)), len(samples) // 20), reverse=True):
+        samples.insert(i + 1, samples[i])
+    pipeline = FaultPipeline(vehicle)
+    events = pipeline.feed_all(samples)
+    assert_rotor2_diagnosed(events)
+    assert pipeline.estimator.counts.out_of_order == 0
+
+
+def test_no_motor_outputs_says_so_and_never_starts(vehicle, rotor2_run):
+    samples = without(telemetry_samples(rotor2_run, vehicle), MotorOutputSample)
+    pipeline = FaultPipeline(vehicle)
+    events = pipeline.feed_all(samples)
+    assert [(e["event"], e["stream"]) for e in events] == [("stream_missing", "pwm")]
+    assert events[0]["t_vehicle_s"] == pytest.approx(0.5, abs=0.02)
+    assert not pipeline.running and pipeline.time_running_s == 0.0
+
+
+def test_a_position_dropout_stops_fdd_and_it_restarts(vehicle, rotor2_run):
+    samples = without(telemetry_samples(rotor2_run, vehicle), PositionSample, 2.0, 3.0)
+    pipeline = FaultPipeline(vehicle)
+    events = pipeline.feed_all(samples)
+    names = [e["event"] for e in events]
+    assert names[:4] == ["fdd_started", "stream_missing", "fdd_stopped", "fdd_started"]
+    assert events[2]["reason"] == "position stream missing"
+    assert events[2]["t_vehicle_s"] == pytest.approx(2.5, abs=0.02)
+    # back after a second without gaps, and the fault at 5 s is still found
+    assert events[3]["t_vehicle_s"] == pytest.approx(4.0, abs=0.05)
+    assert [e["rotor"] for e in of(events, "fault_identified")] == [2]
+    assert pipeline.time_running_s == pytest.approx(10.5 - 1.5, abs=0.1)
+
+
+def test_on_the_ground_and_disarmed_fdd_waits(vehicle, rotor2_run):
+    """Motors idle (ESC minimum) then a disarm mid-flight: no estimator on the ground."""
+    samples = telemetry_samples(rotor2_run, vehicle)
+    idle = [
+        MotorOutputSample(s.t_vehicle_s, (1000.0,) * 8) if isinstance(s, MotorOutputSample) else s
+        for s in samples
+        if s.t_vehicle_s < 3.0
+    ]
+    pipeline = FaultPipeline(vehicle)
+    assert pipeline.feed_all(idle) == []
+    pipeline = FaultPipeline(vehicle)
+    flight = [s for s in samples if s.t_vehicle_s < 4.0]
+    flight.insert(len(flight) // 2, status(flight[len(flight) // 2].t_vehicle_s, armed=False))
+    events = pipeline.feed_all(flight)
+    assert [e["event"] for e in events] == ["fdd_started", "fdd_stopped"]
+    assert events[1]["reason"] == "disarmed"
+
+
+def test_a_reboot_starts_afresh(vehicle, rotor2_run):
+    """Vehicle time jumps back (the vehicle rebooted): the fault of the first flight does not
+    carry into the second, which is diagnosed on its own."""
+    first = [s for s in telemetry_samples(rotor2_run, vehicle, boot_s=BOOT_S)]
+    second = telemetry_samples(rotor2_run, vehicle, boot_s=BOOT_S)
+    events = FaultPipeline(vehicle).feed_all(first + second)
+    stops = of(events, "fdd_stopped")
+    assert [e["reason"] for e in stops] == ["vehicle time went back (reboot)"]
+    assert [e["rotor"] for e in of(events, "fault_identified")] == [2, 2]
