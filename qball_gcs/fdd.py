@@ -10,6 +10,10 @@ raised, as JSON-able dicts like the live service's:
                                                    or is stamped `late_s` behind the others;
                                                    once per stream until FDD runs again
     fdd_started       {t_vehicle_s}               estimator (re)initialised from measurements
+    fdd_not_applicable {vehicle_type, t_vehicle_s} the heartbeat says it is no quadrotor
+    model_mismatch    {rotors, t_vehicle_s}       a second rotor alarmed while one was: a single
+                                                   rotor fault does not do that, wrong vehicle
+                                                   parameters do; fault events are suspect
     fdd_stopped       {reason, t_vehicle_s}       landed, disarmed, or a stream went missing
 
 `rotor` is the model's rotor number (1..4, paper numbering, what the re-planner uses);
@@ -58,6 +62,8 @@ _REBOOT_BACK_S = 1.0
 # Order of streams at one vehicle time: the input first, so it applies from that instant.
 _PRIORITY = {"status": 0, "pwm": 1, "position": 2, "attitude": 3, "imu": 4}
 _MEASUREMENTS = ("position", "attitude", "imu")
+# MAV_TYPE names the quadrotor model fits ("unknown": a log that does not say, e.g. a ULog)
+_QUADROTOR_TYPES = ("quadrotor", "unknown", "generic")
 
 
 @dataclass(frozen=True)
@@ -230,8 +236,11 @@ class FaultPipeline:
                 return None
             us0, scale, out = self._us0, self._us_scale, sample.pwm_us
             return sample.t_vehicle_s, "pwm", tuple((out[i] - us0) * scale for i in self._outputs)
-        if isinstance(sample, VehicleStatusSample) and sample.t_vehicle_s is not None:
-            return sample.t_vehicle_s, "status", (sample.armed,)
+        if isinstance(sample, VehicleStatusSample):
+            t_s = self._newest_s if sample.t_vehicle_s is None else sample.t_vehicle_s
+            if t_s is None:
+                return None  # a heartbeat before any timed message: the next one will do
+            return t_s, "status", (sample.armed, sample.vehicle_type)
         return None
 
     def _turn_xy(self, a, b):
@@ -270,6 +279,8 @@ class FaultPipeline:
         self._group_t_s = 0.0
         self._monitor = FaultMonitor(self.monitor_tuning)
         self._armed: bool | None = None
+        self._not_applicable: str | None = None  # the vehicle type, when it is no quadrotor
+        self._mismatch_reported = False
         self._low_since_s: float | None = None
         self._imu_index: int | None = None
         self._next_record_s = -math.inf
@@ -280,6 +291,12 @@ class FaultPipeline:
         self._clock_s = t_s
         if kind == "status":
             self._armed = values[0]
+            if values[1] not in _QUADROTOR_TYPES and self._not_applicable is None:
+                self._not_applicable = values[1]
+                events.append(
+                    {"event": "fdd_not_applicable", "vehicle_type": values[1], "t_vehicle_s": t_s}
+                )
+                self._stop(t_s, f"the vehicle is a {values[1]}, the model a quadrotor", events)
         else:
             self._heard(kind, t_s, events)
             self._latest[kind] = (t_s, values)
@@ -324,9 +341,19 @@ class FaultPipeline:
         estimate = estimator.estimate()
         for event in self._monitor.observe(estimate):
             events.append(self._fault_event(event))
+            self._check_mismatch(event.t_vehicle_s, events)
         if estimate.t_s >= self._next_record_s:
             self._next_record_s = estimate.t_s + self.settings.record_interval_s
             self._trace.append((estimate.t_s, *estimate.loss, *estimate.loss_sigma))
+
+    def _check_mismatch(self, t_s: float, events: list) -> None:
+        """Several rotors alarmed at once: not a single rotor fault, the model does not fit."""
+        detected = self._monitor.detected
+        if len(detected) >= 2 and not self._mismatch_reported:
+            self._mismatch_reported = True
+            events.append(
+                {"event": "model_mismatch", "rotors": sorted(detected), "t_vehicle_s": t_s}
+            )
 
     def _fault_event(self, event) -> dict:
         output = self.settings.motor_outputs[event.rotor - 1]
@@ -388,7 +415,9 @@ class FaultPipeline:
             else:
                 self._low_since_s = None
             return
-        if self._armed is False or any(s.missing for s in self._streams.values()):
+        if self._armed is False or self._not_applicable is not None:
+            return
+        if any(s.missing for s in self._streams.values()):
             return
         if mean_pwm >= self.settings.airborne_start_fraction * self._hover_pwm:
             self._start(t_s, events)
