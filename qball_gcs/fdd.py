@@ -343,7 +343,8 @@ class FaultPipeline:
             events.append(self._fault_event(event))
             self._check_mismatch(event.t_vehicle_s, events)
         if estimate.t_s >= self._next_record_s:
-            self._next_record_s = estimate.t_s + self.settings.record_interval_s
+            # a little early, so that stamps in whole milliseconds keep the interval exact
+            self._next_record_s = estimate.t_s + self.settings.record_interval_s - 1e-6
             self._trace.append((estimate.t_s, *estimate.loss, *estimate.loss_sigma))
 
     def _check_mismatch(self, t_s: float, events: list) -> None:

@@ -55,7 +55,7 @@ def test_rotor_loss_is_diagnosed_from_ned_telemetry(vehicle, rotor2_run):
     assert not of(events, "stream_missing") and not of(events, "fdd_stopped")
     # the recorded estimates: 10 Hz, w2 at 0.4 once settled, the others healthy
     trace = pipeline.estimates()
-    assert np.all(np.diff(trace.t_vehicle_s) >= 0.1 - 1e-9)
+    assert np.diff(trace.t_vehicle_s) == pytest.approx(0.1, abs=1e-6)
     assert len(trace.t_vehicle_s) == pytest.approx(105, abs=2)
     settled = trace.t_vehicle_s > BOOT_S + T_FAULT_S + 2.0
     assert np.abs(trace.w[settled, 1] - 0.4).max() < 0.05
