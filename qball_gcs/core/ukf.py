@@ -312,7 +312,11 @@ class RotorLossEstimator:
                 z = np.concatenate([rates_rad_s, specific_force_m_s2]).astype(np.float64)
                 parts.append(("imu", z, "imu"))
         not_before = self._t_s
-        kept = [p for p in parts if self._finite(p[1], t_s) and self._admit(p[0], t_s, not_before)]
+        if not parts:
+            return False
+        if not (math.isfinite(t_s) and np.isfinite(np.concatenate([p[1] for p in parts])).all()):
+            parts = [p for p in parts if self._finite(p[1], t_s)]  # drop the bad parts only
+        kept = [p for p in parts if self._admit(p[0], t_s, not_before)]
         if not kept:
             return False
         thrust_per_kg = self._thrust_per_kg
@@ -475,7 +479,9 @@ class RotorLossEstimator:
         if not seg_dt:
             return
         ukf = self._ukf
-        if dt != self._q_dt_s:  # telemetry mostly comes at one rate: build Q once per dt
+        # telemetry mostly comes at one rate: build Q once per dt (to the nanosecond, as stamps
+        # in whole milliseconds give intervals that differ in the last bits)
+        if self._q_dt_s is None or abs(dt - self._q_dt_s) > 1e-9:
             self._q, self._q_dt_s = np.diag(self._q_density * dt), dt
         ukf.Q = self._q
         ukf.predict(dt=dt, seg_dt_s=np.array(seg_dt), seg_pwm=np.array(seg_pwm))
