@@ -10,10 +10,12 @@ HIGHRES_IMU, SERVO_OUTPUT_RAW at 100 Hz each, HEARTBEAT at 1 Hz), then read back
   replay FDD path   qball_gcs: read + decode the tlog and run FaultPipeline (what `qball-gcs
                     replay --config` does, minus printing)
   pipeline          FaultPipeline alone on the decoded samples: one stacked filter update per
-                    vehicle time, all 41 sigma points through the model in one compiled call
-  no stacking       the same, one filterpy update per stream (3 per tick instead of 1)
-  numba f(x)        no stacking, and filterpy's own per-sigma-point loop over a compiled f(x),
-                    stock sigma points and cross-covariance
+                    vehicle time, all 41 sigma points through the model in one compiled call,
+                    measurements at 50 Hz (the default min_update_interval_s), inputs at 100 Hz
+  pipeline 100 Hz   the same with every measurement used (min_update_interval_s = 0)
+  no stacking       100 Hz, one filterpy update per stream (3 per tick instead of 1)
+  numba f(x)        100 Hz, no stacking, and filterpy's own per-sigma-point loop over a
+                    compiled f(x), stock sigma points and cross-covariance
   numpy f(x)        the same with the model written in numpy (the plain alternative; run on
                     the first 2 s of the flight only, it is that slow)
 
@@ -43,6 +45,7 @@ from qball_gcs.config import load_vehicle_config  # noqa: E402
 from qball_gcs.core import model  # noqa: E402
 from qball_gcs.core.ukf import RotorLossEstimator  # noqa: E402
 from qball_gcs.fdd import FaultPipeline  # noqa: E402
+from qball_gcs.fdd_settings import FddSettings  # noqa: E402
 from qball_gcs.replay import iter_telemetry, open_log  # noqa: E402
 from tests.core.closed_loop import Scenario, flyable_vehicle, simulate  # noqa: E402
 from tests.fdd_telemetry import telemetry_samples, write_tlog  # noqa: E402
@@ -124,12 +127,22 @@ def main() -> None:
             events = [e for _, s in iter_telemetry(open_log(tlog)) for e in pipeline.feed(s)]
             return events + pipeline.flush()
 
+        every = FddSettings(min_update_interval_s=0.0)
         decoded = [s for _, s in iter_telemetry(open_log(tlog))]
         short = [s for s in decoded if s.t_vehicle_s is None or s.t_vehicle_s < BOOT_S + 2.0]
         variants = [
             ("replay FDD path", flight_s, replay),
             ("pipeline", flight_s, lambda: FaultPipeline(vehicle).feed_all(decoded)),
-            ("no stacking", flight_s, lambda: SeparateUpdates(vehicle).feed_all(decoded)),
+            (
+                "pipeline 100 Hz",
+                flight_s,
+                lambda: FaultPipeline(vehicle, settings=every).feed_all(decoded),
+            ),
+            (
+                "no stacking",
+                flight_s,
+                lambda: SeparateUpdates(vehicle, settings=every).feed_all(decoded),
+            ),
             (
                 "numba f(x)",
                 flight_s,
@@ -142,7 +155,7 @@ def main() -> None:
                 "numpy f(x)",
                 2.0,
                 lambda: SeparateUpdates(
-                    vehicle, estimator_cls=per_point_estimator(make_fx_numpy)
+                    vehicle, settings=every, estimator_cls=per_point_estimator(make_fx_numpy)
                 ).feed_all(short),
             ),
         ]
@@ -161,6 +174,9 @@ def main() -> None:
         base = results["numpy f(x)"]
         print(f"ratio replay FDD path / numpy f(x): {results['replay FDD path'] / base:.0f}")
         print(f"ratio pipeline / no stacking: {results['pipeline'] / results['no stacking']:.2f}")
+        print(
+            f"ratio 100 Hz / no stacking: {results['pipeline 100 Hz'] / results['no stacking']:.2f}"
+        )
         print(f"ratio pipeline / numba f(x): {results['pipeline'] / results['numba f(x)']:.2f}")
 
 

@@ -39,8 +39,11 @@ class FddSettings(BaseModel):
     max_lag_s: float = Field(
         0.5, gt=0, description="a sample this far behind the newest is on a disagreeing clock"
     )
+    # 50 Hz of measurement updates (every PWM sample still goes in as input): on 100 Hz
+    # telemetry of a 40 % loss on each rotor, detection and identification times and w came
+    # out the same as with every sample (to 0.03 s and 0.003), at 1.8 times the speed.
     min_update_interval_s: float = Field(
-        0.01, ge=0, description="per measurement stream: closer samples are skipped (IMU at 200 Hz)"
+        0.02, ge=0, description="per measurement stream: closer samples are skipped"
     )
     airborne_start_fraction: float = Field(
         0.8, gt=0, description="FDD starts when mean rotor PWM reaches this times hover PWM"
