@@ -180,3 +180,29 @@ def test_rflymad_motor_fault_with_the_generic_preset(capsys):
     assert of(events, "model_mismatch")
     assert not of(events, "fault_identified")
     assert [e["reason"] for e in of(events, "fdd_stopped")] == ["disarmed"]
+
+
+def test_rflymad_with_the_thrust_gain_fitted_to_its_hover_throttle(tmp_path, capsys):
+    """The generic preset with K fitted to this log's hover throttle (about 0.263 at 1263 us:
+    K = m g / (4 * 0.263) = 14 N) instead of guessed. Then FDD starts in the climb at about
+    14.9 s and the ~19 s of healthy flight before the injection at 33.06 s raise no alarm. After
+    it, the vehicle tumbles within a second (roll past 150 deg; output 1 pinned at 2000 us),
+    telemetry is 10 Hz, and the first alarm (about 34.2 s) is on output 1, the motor the
+    controller saturates, but the other three follow within 0.3 s: model_mismatch, no rotor
+    identified. The pipeline notices that something broke; it does not isolate it here."""
+    from qball_gcs.config import resolve_config_path
+
+    config = tmp_path / "rflymad.toml"
+    original = resolve_config_path("generic_quad").read_text()
+    assert "thrust_gain_n = 8.5" in original
+    config.write_text(original.replace("thrust_gain_n = 8.5", "thrust_gain_n = 14.0"))
+    summary = replay_json(capsys, SHARED_LOGS / "rflymad_TestCase_1_1000000000.ulg",
+                          "--config", config)  # fmt: skip
+    events = summary["events"]
+    started = of(events, "fdd_started")
+    assert len(started) == 1 and 13.0 < started[0]["t_vehicle_s"] < 16.0
+    detected = of(events, "fault_detected")
+    assert 33.06 < detected[0]["t_vehicle_s"] < 33.06 + 1.5  # nothing before the injection
+    assert detected[0]["motor_output"] == 1
+    assert len(detected) == 4 and detected[-1]["t_vehicle_s"] - detected[0]["t_vehicle_s"] < 0.5
+    assert of(events, "model_mismatch") and not of(events, "fault_identified")
