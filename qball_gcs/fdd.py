@@ -20,9 +20,8 @@ raised, as JSON-able dicts like the live service's:
 `motor_output` is the autopilot output that drives it (see `fdd_settings` for the motor order).
 
 What the estimator expects and how the pipeline gives it that:
-- Paper frame: every value goes through `core/frames.py`, then is turned by the configured frame
-  yaw offset (X frames) into the model's body frame.
-- Qball PWM: output microseconds through `VehicleParams.us_to_pwm`, per configured output.
+- Paper frame and Qball PWM: `fdd_frames.ModelFrameConverter` (through `core/frames.py`, the
+  X-frame turn, and `VehicleParams.us_to_pwm` per configured output).
 - Time order: streams stamp their samples at slightly different moments, and the estimator drops
   anything older than its own time. Samples wait `reorder_window_s` in a heap and leave it in
   vehicle-time order (an input before a measurement at the same time); `flush()` empties it.
@@ -32,6 +31,8 @@ What the estimator expects and how the pipeline gives it that:
   afresh. A sample more than `max_lag_s` behind the newest of any stream is on a clock that
   disagrees with the others (seen in old ArduCopter logs) and is dropped: its stream then
   counts as missing, with the lag in the event.
+- Cost: measurements of one vehicle time go in as one stacked filter update, each stream at most
+  every `min_update_interval_s` (inputs: every sample).
 - On the ground the model (no ground contact) is wrong: the estimator runs only while the vehicle
   is airborne, judged from the commanded PWM against hover PWM (and the arming state, if sent).
 """
@@ -45,17 +46,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from qball_gcs.core import frames, model
+from qball_gcs.core import model
 from qball_gcs.core.fault import FaultDetected, FaultMonitor, MonitorTuning
 from qball_gcs.core.params import VehicleParams
-from qball_gcs.core.telemetry import (
-    AttitudeSample,
-    ImuSample,
-    MotorOutputSample,
-    PositionSample,
-    VehicleStatusSample,
-)
 from qball_gcs.core.ukf import RotorLossEstimator, UkfTuning
+from qball_gcs.fdd_frames import ModelFrameConverter
 from qball_gcs.fdd_settings import FddSettings
 
 _REBOOT_BACK_S = 1.0
@@ -106,15 +101,7 @@ class FaultPipeline:
         self.ukf_tuning = ukf_tuning or self.settings.ukf
         self.monitor_tuning = monitor_tuning or self.settings.monitor
         self._estimator_cls = estimator_cls
-        self._outputs = [i - 1 for i in self.settings.motor_outputs]
-        self._n_outputs = max(self.settings.motor_outputs)
-        yaw = math.radians(self.settings.frame_yaw_offset_deg)
-        self._turned = yaw != 0.0
-        self._cos, self._sin = math.cos(yaw), math.sin(yaw)
-        esc = vehicle_params.esc
-        self._us0 = esc.pwm_us_at_zero
-        span_us = esc.pwm_us_at_saturation - esc.pwm_us_at_zero
-        self._us_scale = vehicle_params.pwm_saturation / span_us  # us_to_pwm, unrolled
+        self._converter = ModelFrameConverter(vehicle_params, self.settings)
         self._hover_pwm = vehicle_params.hover_pwm
         self._timeouts = {
             "pwm": self.ukf_tuning.pwm_timeout_s,
@@ -130,7 +117,7 @@ class FaultPipeline:
 
     def feed(self, sample) -> list[dict]:
         """One telemetry sample (any kind of core/telemetry.py); the events it released."""
-        item = self._convert(sample)
+        item = self._converter.convert(sample, self._newest_s)
         if item is None:
             return []
         events: list[dict] = []
@@ -197,70 +184,6 @@ class FaultPipeline:
         rows = np.array(self._trace)
         return EstimateTrace(rows[:, 0], rows[:, 1:5], rows[:, 5:9])
 
-    # ---- conversion to the paper / model frame -------------------------------------------------
-
-    def _convert(self, sample):
-        """(t_vehicle_s, stream, values) in the model's frame and units, or None to ignore."""
-        if isinstance(sample, AttitudeSample):
-            phi, theta, psi = frames.euler_paper_from_ned(
-                sample.roll_rad, sample.pitch_rad, sample.yaw_rad
-            )
-            p, q, r = frames.rates_paper_from_frd(
-                sample.rollspeed_rad_s, sample.pitchspeed_rad_s, sample.yawspeed_rad_s
-            )
-            if self._turned:
-                phi, theta, psi = self._turn_euler(phi, theta, psi)
-                p, q = self._turn_xy(p, q)
-            return sample.t_vehicle_s, "attitude", (phi, theta, psi, p, q, r)
-        if isinstance(sample, ImuSample):
-            if self._imu_index is None:
-                self._imu_index = sample.imu_index  # follow the first IMU heard, not a mix
-            if sample.imu_index != self._imu_index:
-                return None
-            p, q, r = frames.rates_paper_from_frd(
-                sample.xgyro_rad_s, sample.ygyro_rad_s, sample.zgyro_rad_s
-            )
-            ax, ay, az = frames.rates_paper_from_frd(  # a body vector: same sign flips as rates
-                sample.xacc_m_s2, sample.yacc_m_s2, sample.zacc_m_s2
-            )
-            if self._turned:
-                p, q = self._turn_xy(p, q)
-                ax, ay = self._turn_xy(ax, ay)
-            return sample.t_vehicle_s, "imu", (p, q, r, ax, ay, az)
-        if isinstance(sample, PositionSample):
-            x, y, z = frames.paper_from_ned(sample.north_m, sample.east_m, sample.down_m)
-            vx, vy, vz = frames.paper_from_ned(sample.vn_m_s, sample.ve_m_s, sample.vd_m_s)
-            return sample.t_vehicle_s, "position", (x, y, z, vx, vy, vz)
-        if isinstance(sample, MotorOutputSample):
-            if sample.port != 0 or len(sample.pwm_us) < self._n_outputs:
-                return None
-            us0, scale, out = self._us0, self._us_scale, sample.pwm_us
-            return sample.t_vehicle_s, "pwm", tuple((out[i] - us0) * scale for i in self._outputs)
-        if isinstance(sample, VehicleStatusSample):
-            t_s = self._newest_s if sample.t_vehicle_s is None else sample.t_vehicle_s
-            if t_s is None:
-                return None  # a heartbeat before any timed message: the next one will do
-            return t_s, "status", (sample.armed, sample.vehicle_type)
-        return None
-
-    def _turn_xy(self, a, b):
-        """Body x, y components of a vector in the vehicle's frame -> the model's frame."""
-        c, s = self._cos, self._sin
-        return c * a + s * b, -s * a + c * b
-
-    def _turn_euler(self, phi, theta, psi):
-        """ZYX Euler angles of the vehicle body -> of the model body (turned by the offset)."""
-        cf, sf = math.cos(phi), math.sin(phi)
-        ct, st = math.cos(theta), math.sin(theta)
-        cp, sp = math.cos(psi), math.sin(psi)
-        c, s = self._cos, self._sin
-        # columns 0 and 1 of R = Rz(psi) Ry(theta) Rx(phi), times Rz(offset); column 2 unchanged
-        r00, r10, r20 = ct * cp, ct * sp, -st
-        r01, r11, r21 = sf * st * cp - cf * sp, sf * st * sp + cf * cp, sf * ct
-        n00, n10, n20 = c * r00 + s * r01, c * r10 + s * r11, c * r20 + s * r21
-        n21 = -s * r20 + c * r21
-        return math.atan2(n21, cf * ct), -math.asin(max(-1.0, min(1.0, n20))), math.atan2(n10, n00)
-
     # ---- processing in vehicle-time order ------------------------------------------------------
 
     def _reset_session(self) -> None:
@@ -282,7 +205,7 @@ class FaultPipeline:
         self._not_applicable: str | None = None  # the vehicle type, when it is no quadrotor
         self._mismatch_reported = False
         self._low_since_s: float | None = None
-        self._imu_index: int | None = None
+        self._converter.reset()
         self._next_record_s = -math.inf
 
     def _process(self, t_s: float, kind: str, values: tuple, events: list) -> None:

@@ -10,6 +10,7 @@ from scipy.spatial.transform import Rotation
 
 from qball_gcs.core.telemetry import AttitudeSample, MotorOutputSample, PositionSample
 from qball_gcs.fdd import FaultPipeline
+from qball_gcs.fdd_frames import ModelFrameConverter
 from qball_gcs.fdd_settings import FddSettings
 from tests.core.closed_loop import Scenario, flyable_vehicle, simulate
 from tests.fdd_telemetry import status, telemetry_samples, without
@@ -76,10 +77,10 @@ def test_x_frame_and_autopilot_motor_order(vehicle, rotor2_run):
 
 
 def test_frame_turn_matches_an_independent_rotation(vehicle):
-    pipeline = FaultPipeline(vehicle, settings=X_QUAD)
+    converter = ModelFrameConverter(vehicle, X_QUAD)
     rng = np.random.default_rng(1)
     for roll, pitch, yaw in rng.uniform(-0.6, 0.6, (20, 3)):
-        t, _, (phi, theta, psi, *_) = pipeline._convert(
+        t, _, (phi, theta, psi, *_) = converter.convert(
             AttitudeSample(1.0, roll, pitch, yaw, 0, 0, 0)
         )
         # vehicle body in NED, turned -45 deg about body down = +45 deg about body up (paper)
@@ -90,13 +91,13 @@ def test_frame_turn_matches_an_independent_rotation(vehicle):
 
 
 def test_microseconds_map_through_the_esc_mapping(vehicle):
-    pipeline = FaultPipeline(vehicle, settings=X_QUAD)
+    converter = ModelFrameConverter(vehicle, X_QUAD)
     us = (1100.0, 1200.0, 1300.0, 1400.0, 1500.0, 1600.0)
-    _, kind, pwm = pipeline._convert(MotorOutputSample(2.0, us))
+    _, kind, pwm = converter.convert(MotorOutputSample(2.0, us))
     assert kind == "pwm"
     assert pwm == pytest.approx([vehicle.us_to_pwm(us[i - 1]) for i in (4, 3, 2, 1)])
-    assert pipeline._convert(MotorOutputSample(2.0, us[:3])) is None  # too few outputs
-    assert pipeline._convert(MotorOutputSample(2.0, us, port=1)) is None  # outputs 17..32
+    assert converter.convert(MotorOutputSample(2.0, us[:3])) is None  # too few outputs
+    assert converter.convert(MotorOutputSample(2.0, us, port=1)) is None  # outputs 17..32
 
 
 def test_streams_out_of_order_and_duplicated_give_the_same_diagnosis(vehicle, rotor2_run):
