@@ -19,8 +19,9 @@ HIGHRES_IMU, SERVO_OUTPUT_RAW at 100 Hz each, HEARTBEAT at 1 Hz), then read back
   numpy f(x)        the same with the model written in numpy (the plain alternative; run on
                     the first 2 s of the flight only, it is that slow)
 
-Every variant must report the same fault (rotor 2) where it sees the fault at all, or the
-comparison means nothing. Rates are flight seconds per CPU second of this process.
+Every variant must run FDD from the start of the flight and report the same fault (rotor 2)
+where it sees the fault at all, or the comparison means nothing. Rates are flight seconds per
+CPU second of this process.
 """
 
 from __future__ import annotations
@@ -117,22 +118,34 @@ def main() -> None:
     fault_t = flight_s / 2
     run = simulate(vehicle, Scenario(flight_s, fault_rotor=2, fault_w=0.4, fault_t_s=fault_t))
     samples = telemetry_samples(run, vehicle, boot_s=BOOT_S)
+    # the flight starts in the air: no climb above the lowest height seen to wait for
+    in_air = FddSettings(airborne_min_height_m=0.0)
     with tempfile.TemporaryDirectory() as folder:
         tlog = Path(folder) / "flight.tlog"
         write_tlog(tlog, samples, boot_s=BOOT_S)
-        FaultPipeline(vehicle).feed_all(samples[:400])  # warm-up: JIT caches, imports
+        FaultPipeline(vehicle, settings=in_air).feed_all(
+            samples[:400]
+        )  # warm-up: JIT caches, imports
 
         def replay():
-            pipeline = FaultPipeline(vehicle)
+            pipeline = FaultPipeline(vehicle, settings=in_air)
             events = [e for _, s in iter_telemetry(open_log(tlog)) for e in pipeline.feed(s)]
             return events + pipeline.flush()
 
-        every = FddSettings(min_update_interval_s=0.0)
+        every = in_air.model_copy(update={"min_update_interval_s": 0.0})
+
+        def pipeline_run(settings):
+            return FaultPipeline(vehicle, settings=settings).feed_all(decoded)
+
         decoded = [s for _, s in iter_telemetry(open_log(tlog))]
         short = [s for s in decoded if s.t_vehicle_s is None or s.t_vehicle_s < BOOT_S + 2.0]
         variants = [
             ("replay FDD path", flight_s, replay),
-            ("pipeline", flight_s, lambda: FaultPipeline(vehicle).feed_all(decoded)),
+            (
+                "pipeline",
+                flight_s,
+                lambda: FaultPipeline(vehicle, settings=in_air).feed_all(decoded),
+            ),
             (
                 "pipeline 100 Hz",
                 flight_s,
@@ -148,6 +161,7 @@ def main() -> None:
                 flight_s,
                 lambda: SeparateUpdates(
                     vehicle,
+                    settings=every,
                     estimator_cls=per_point_estimator(lambda p: make_fx_model(p, model.rk4_step)),
                 ).feed_all(decoded),
             ),
@@ -167,6 +181,9 @@ def main() -> None:
         for name, seconds, work in variants:
             cpu, events = cpu_seconds(work)
             found = rotors(events)
+            starts = [e["t_vehicle_s"] for e in events if e["event"] == "fdd_started"]
+            if len(starts) != 1 or abs(starts[0] - BOOT_S) > 0.1:  # the same work, all of it
+                raise SystemExit(f"{name}: FDD started at {starts}, not with the flight")
             if seconds == flight_s and found != [2]:
                 raise SystemExit(f"{name}: detected {found}, not rotor 2: not comparable")
             results[name] = seconds / cpu

@@ -206,6 +206,7 @@ class FaultPipeline:
         self._mismatch_reported = False
         self._low_since_s: float | None = None
         self._converter.reset()
+        self._ground_z_m = math.inf  # lowest height seen while not estimating: the ground
         self._next_record_s = -math.inf
 
     def _process(self, t_s: float, kind: str, values: tuple, events: list) -> None:
@@ -343,8 +344,19 @@ class FaultPipeline:
             return
         if any(s.missing for s in self._streams.values()):
             return
-        if mean_pwm >= self.settings.airborne_start_fraction * self._hover_pwm:
+        if mean_pwm >= self.settings.airborne_start_fraction * self._hover_pwm and self._lifted():
             self._start(t_s, events)
+
+    def _lifted(self) -> bool:
+        """Clear of the ground: the model has no ground contact, so started while the vehicle
+        still sits on it (hover PWM is reached before lift-off) the estimate reads the ground's
+        support as lost thrust on every rotor."""
+        position = self._latest.get("position")
+        if position is None:
+            return False
+        z_m = position[1][2]
+        self._ground_z_m = min(self._ground_z_m, z_m)
+        return z_m - self._ground_z_m >= self.settings.airborne_min_height_m
 
     def _start(self, t_s: float, events: list) -> None:
         """A new estimator from the latest measurements (they must all be recent)."""

@@ -14,12 +14,12 @@ from dataclasses import dataclass, field
 
 from qball_gcs.config import VehicleConfig
 from qball_gcs.core import frames
-from qball_gcs.core.params import PlanningLimits
 from qball_gcs.core.planner import Plan, plan_leg
 from qball_gcs.core.reference import Trajectory
 from qball_gcs.core.settling import Mode as PlanMode
 from qball_gcs.core.telemetry import AttitudeSample, MotorOutputSample, PositionSample
 from qball_gcs.events import EventLog
+from qball_gcs.fault_supervisor import FaultReaction
 from qball_gcs.io.modes import Autopilot, Mode
 from qball_gcs.io.streamer import SetpointStreamer
 from qball_gcs.io.vehicle import Vehicle, VehicleError
@@ -48,6 +48,8 @@ class LegReport:
     settling_time_s: float
     binding: str | None
     error_m: float | None = None
+    peak_pitch_deg: float | None = None  # measured (ATTITUDE), over the leg's settling time
+    started_at_s: float | None = None  # vehicle time the leg's trajectory started
 
 
 @dataclass
@@ -58,6 +60,12 @@ class FlightRecord:
     attitudes: list[AttitudeSample] = field(default_factory=list)
     motors: list[MotorOutputSample] = field(default_factory=list)
     segments: list[tuple[float, Trajectory]] = field(default_factory=list)  # (t0_vehicle_s, traj)
+    landing_at_s: float | None = None  # vehicle time the land mode was commanded
+
+    def peak_pitch_deg(self, from_s: float, to_s: float) -> float | None:
+        """Largest measured |pitch| [deg] with vehicle time in [from_s, to_s], if any sample."""
+        pitches = [abs(a.pitch_rad) for a in self.attitudes if from_s <= a.t_vehicle_s <= to_s]
+        return math.degrees(max(pitches)) if pitches else None
 
     def listen(self, sample) -> None:
         if isinstance(sample, PositionSample):
@@ -81,13 +89,6 @@ def leg_target(leg: Leg, mission: Mission) -> Pose:
     return (x, y, altitude, -math.radians(leg.yaw_deg))
 
 
-def climb_limits(limits: PlanningLimits, pwm_saturation: float) -> PlanningLimits:
-    """Limits for the take-off: the mission's, with the motors' saturation if it sets no u_max."""
-    if limits.u_max is not None:
-        return limits
-    return limits.model_copy(update={"u_max": pwm_saturation})
-
-
 class MissionRunner:
     def __init__(
         self,
@@ -97,6 +98,8 @@ class MissionRunner:
         events: EventLog,
         *,
         on_exit: Mode = Mode.LAND,
+        streamer: SetpointStreamer | None = None,
+        faults=None,
     ):
         self.vehicle = vehicle
         self.mission = mission
@@ -105,10 +108,12 @@ class MissionRunner:
         self.on_exit = on_exit
         self.record = FlightRecord()
         self.legs: list[LegReport] = []
-        self.streamer = SetpointStreamer(
+        self.streamer = streamer or SetpointStreamer(
             vehicle, self.params, mission.setpoint, mission.stream_rate_hz
         )
         self._airborne = False
+        self.faults = faults  # a fault_supervisor.FaultSupervisor, or None
+        self._reaction = None
         vehicle.add_listener(self.record.listen)
 
     # --- planning ------------------------------------------------------------------------
@@ -118,7 +123,7 @@ class MissionRunner:
         limits = self.mission.limits
         mode = self.mission.plan_mode
         if climbing:  # z and yaw legs need the exact planner and a rotor limit
-            limits, mode = climb_limits(limits, self.params.pwm_saturation), PlanMode.EXACT
+            limits, mode = limits.with_rotor_limit(self.params.pwm_saturation), PlanMode.EXACT
         return plan_leg(self.params, limits, start, target, start_rate=start_rate, mode=mode)
 
     def preflight(self, home: Pose) -> list[Plan]:
@@ -145,9 +150,16 @@ class MissionRunner:
         self.events.emit(
             "preflight", legs=len(plans), settling_times_s=[p.settling_time_s for p in plans]
         )
+        if self.faults is not None:
+            base = (home[0], home[1], self.mission.altitude_m, home[3])
+            self._reaction = FaultReaction(self, self.faults, self.mission.faults, base)
         try:
             self._take_off(home, plans[0])
+            hover_s = self.mission.first_leg_at_s - self.vehicle.clock.now()
+            self._wait_vehicle_s(max(hover_s, 0.0), plans[0].trajectory.target)
             for leg in self.mission.legs:
+                if self._reaction is not None and self._reaction.returning_home:
+                    break  # a fault sent the vehicle home: land there
                 self._fly_leg(leg_target(leg, self.mission))
             self._land()
         except (Interrupted, KeyboardInterrupt):
@@ -185,7 +197,7 @@ class MissionRunner:
             self._wait_vehicle_s(plan.settling_time_s + self.mission.settle_s, target)
             self.streamer.hold(target)
 
-    def _follow(self, plan: Plan, name: str) -> None:
+    def _follow(self, plan: Plan, name: str) -> float:
         t0 = self.vehicle.clock.now()
         self.streamer.follow(plan.trajectory, t0)
         self.record.segments.append((t0, plan.trajectory))
@@ -194,6 +206,7 @@ class MissionRunner:
             binding=plan.binding.limit if plan.binding else None,
             binding_at_s=plan.binding.at_s if plan.binding else None,
         )  # fmt: skip
+        return t0
 
     def _fly_leg(self, target: Pose) -> None:
         reference = self.streamer.reference_now()
@@ -201,15 +214,38 @@ class MissionRunner:
         if not plan.feasible:  # preflight passed, so the start must have moved: stop here
             raise MissionRefused(f"leg to {target[:3]} became infeasible: {plan.reason}")
         number = len(self.legs) + 1
-        self._follow(plan, f"leg {number}")
+        t0 = self._follow(plan, f"leg {number}")
         report = LegReport(
-            target, plan.settling_time_s, plan.binding.limit if plan.binding else None
-        )
+            target, plan.settling_time_s, plan.binding.limit if plan.binding else None,
+            started_at_s=t0,
+        )  # fmt: skip
         self.legs.append(report)
         self._wait_vehicle_s(plan.settling_time_s + self.mission.settle_s, target)
+        if self._reaction is not None and self._reaction.returning_home:
+            target = self.streamer.current()[0].target
+            report.target = target
         self.streamer.hold(target)
         report.error_m = self._error_m(target)
-        self.events.emit("leg_done", leg=f"leg {number}", error_m=report.error_m)
+        report.peak_pitch_deg = self.record.peak_pitch_deg(t0, t0 + plan.settling_time_s)
+        self.events.emit(
+            "leg_done", leg=f"leg {number}", error_m=report.error_m,
+            peak_pitch_deg=report.peak_pitch_deg,
+        )  # fmt: skip
+
+    def fly_trajectory(self, trajectory: Trajectory) -> float:
+        """Stream `trajectory` from now on (a hold or a re-plan); returns its start, vehicle s."""
+        t0 = self.vehicle.clock.now()
+        self.streamer.follow(trajectory, t0)
+        self.record.segments.append((t0, trajectory))
+        return t0
+
+    def measured_state(self, target: Pose) -> tuple[Pose, Pose]:
+        """Measured (pose, rate) in the paper frame, heading kept at the target's."""
+        pose, rate = paper_state(self.vehicle.position())
+        return (*pose[:3], target[3]), rate
+
+    def land(self) -> None:
+        self._land()
 
     def _error_m(self, target: Pose) -> float:
         pose, _ = paper_state(self.vehicle.position())
@@ -217,6 +253,7 @@ class MissionRunner:
 
     def _land(self) -> None:
         vehicle = self.vehicle
+        self.record.landing_at_s = vehicle.clock.now()
         vehicle.set_mode(Mode.LAND)
         self.streamer.pause()
         self.events.emit("mode", mode=vehicle.mode_name)
@@ -246,18 +283,23 @@ class MissionRunner:
         while clock.now() < end:
             if watch_link and not self.vehicle.link_alive:
                 end = self._recover_link(target, end)
+            if self._reaction is not None and target is not None:
+                end = self._reaction.react(target, end)
             time.sleep(_POLL_S)
 
     def _recover_link(self, target: Pose | None, end: float) -> float:
         vehicle = self.vehicle
         self.streamer.pause()
         self.events.emit("link_lost")
+        last_heard = vehicle.position()
         deadline = time.monotonic() + self.mission.link_wait_s
         while not vehicle.link_alive:
             if time.monotonic() > deadline:
                 self.events.emit("error", message="link not back: the vehicle's failsafe has it")
                 raise LinkLost(f"no heartbeat for {self.mission.link_wait_s:g} s")
             time.sleep(_POLL_S)
+        # Re-plan from where the vehicle is now, not from the last sample before the loss.
+        vehicle.wait_for(lambda: vehicle.position() is not last_heard, 5.0, "fresh position")
         self.events.emit("link_restored")
         if self.mission.on_link_return is OnLinkReturn.LAND or target is None:
             self._land()

@@ -17,7 +17,10 @@ from tests.fdd_telemetry import status, telemetry_samples, without
 
 T_FAULT_S = 5.0
 BOOT_S = 100.0  # vehicle clock at the start of the flight
-X_QUAD = FddSettings(motor_outputs=(4, 3, 2, 1), frame_yaw_offset_deg=45.0)
+# The test flights start in the air (the model has no ground to take off from): FDD must not wait
+# for the vehicle to climb above the lowest height it has seen, as it does after a take-off.
+IN_AIR = FddSettings(airborne_min_height_m=0.0)
+X_QUAD = IN_AIR.model_copy(update={"motor_outputs": (4, 3, 2, 1), "frame_yaw_offset_deg": 45.0})
 
 
 @pytest.fixture(scope="module")
@@ -49,7 +52,7 @@ def assert_rotor2_diagnosed(events, motor_output=2):
 
 def test_rotor_loss_is_diagnosed_from_ned_telemetry(vehicle, rotor2_run):
     samples = telemetry_samples(rotor2_run, vehicle, boot_s=BOOT_S)
-    pipeline = FaultPipeline(vehicle)
+    pipeline = FaultPipeline(vehicle, settings=IN_AIR)
     events = pipeline.feed_all(samples)
     assert_rotor2_diagnosed(events)
     assert of(events, "fdd_started")[0]["t_vehicle_s"] == pytest.approx(BOOT_S, abs=0.02)
@@ -72,7 +75,7 @@ def test_x_frame_and_autopilot_motor_order(vehicle, rotor2_run):
     )
     assert_rotor2_diagnosed(FaultPipeline(vehicle, settings=X_QUAD).feed_all(samples), 3)
     # read as a plus frame in output order, the same telemetry blames the wrong rotors
-    wrong = FaultPipeline(vehicle).feed_all(samples)
+    wrong = FaultPipeline(vehicle, settings=IN_AIR).feed_all(samples)
     assert [e["rotor"] for e in of(wrong, "fault_detected")] != [2]
 
 
@@ -111,7 +114,7 @@ def test_streams_out_of_order_and_duplicated_give_the_same_diagnosis(vehicle, ro
             samples[i], samples[j] = samples[j], samples[i]
     for i in sorted(rng.sample(range(len(samples)), len(samples) // 20), reverse=True):
         samples.insert(i + 1, samples[i])
-    pipeline = FaultPipeline(vehicle)
+    pipeline = FaultPipeline(vehicle, settings=IN_AIR)
     events = pipeline.feed_all(samples)
     assert_rotor2_diagnosed(events)
     assert pipeline.estimator.counts.out_of_order == 0
@@ -119,7 +122,7 @@ def test_streams_out_of_order_and_duplicated_give_the_same_diagnosis(vehicle, ro
 
 def test_no_motor_outputs_says_so_and_never_starts(vehicle, rotor2_run):
     samples = without(telemetry_samples(rotor2_run, vehicle), MotorOutputSample)
-    pipeline = FaultPipeline(vehicle)
+    pipeline = FaultPipeline(vehicle, settings=IN_AIR)
     events = pipeline.feed_all(samples)
     assert [(e["event"], e["stream"]) for e in events] == [("stream_missing", "pwm")]
     assert events[0]["t_vehicle_s"] == pytest.approx(0.5, abs=0.02)
@@ -128,7 +131,7 @@ def test_no_motor_outputs_says_so_and_never_starts(vehicle, rotor2_run):
 
 def test_a_position_dropout_stops_fdd_and_it_restarts(vehicle, rotor2_run):
     samples = without(telemetry_samples(rotor2_run, vehicle), PositionSample, 2.0, 3.0)
-    pipeline = FaultPipeline(vehicle)
+    pipeline = FaultPipeline(vehicle, settings=IN_AIR)
     events = pipeline.feed_all(samples)
     names = [e["event"] for e in events]
     assert names[:4] == ["fdd_started", "stream_missing", "fdd_stopped", "fdd_started"]
@@ -148,9 +151,9 @@ def test_on_the_ground_and_disarmed_fdd_waits(vehicle, rotor2_run):
         for s in samples
         if s.t_vehicle_s < 3.0
     ]
-    pipeline = FaultPipeline(vehicle)
+    pipeline = FaultPipeline(vehicle, settings=IN_AIR)
     assert pipeline.feed_all(idle) == []
-    pipeline = FaultPipeline(vehicle)
+    pipeline = FaultPipeline(vehicle, settings=IN_AIR)
     flight = [s for s in samples if s.t_vehicle_s < 4.0]
     flight.insert(len(flight) // 2, status(flight[len(flight) // 2].t_vehicle_s, armed=False))
     events = pipeline.feed_all(flight)
@@ -163,7 +166,7 @@ def test_a_reboot_starts_afresh(vehicle, rotor2_run):
     carry into the second, which is diagnosed on its own."""
     first = [s for s in telemetry_samples(rotor2_run, vehicle, boot_s=BOOT_S)]
     second = telemetry_samples(rotor2_run, vehicle, boot_s=BOOT_S)
-    events = FaultPipeline(vehicle).feed_all(first + second)
+    events = FaultPipeline(vehicle, settings=IN_AIR).feed_all(first + second)
     stops = of(events, "fdd_stopped")
     assert [e["reason"] for e in stops] == ["vehicle time went back (reboot)"]
     assert [e["rotor"] for e in of(events, "fault_identified")] == [2, 2]

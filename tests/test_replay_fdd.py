@@ -9,6 +9,7 @@ from conftest import SHARED_LOGS
 
 from qball_gcs.cli import main
 from qball_gcs.fdd import FaultPipeline
+from qball_gcs.fdd_settings import FddSettings
 from tests.core.closed_loop import Scenario, flyable_vehicle, simulate
 from tests.fdd_telemetry import telemetry_samples, write_tlog
 
@@ -29,7 +30,9 @@ def _toml(vehicle) -> str:
     data = vehicle.model_dump()
     esc = data.pop("esc")
     lines = ["[vehicle]", *(f"{k} = {float(v)!r}" for k, v in data.items()), "[vehicle.esc]"]
-    return "\n".join(lines + [f"{k} = {float(v)!r}" for k, v in esc.items()]) + "\n"
+    lines += [f"{k} = {float(v)!r}" for k, v in esc.items()]
+    # the flight starts in the air: no climb above the lowest height seen to wait for
+    return "\n".join(lines + ["[fdd]", "airborne_min_height_m = 0.0"]) + "\n"
 
 
 @pytest.fixture(scope="module")
@@ -68,7 +71,8 @@ def test_replay_reports_the_rotor_fault(flight, capsys):
     assert identified[0]["w"] == pytest.approx(0.40, abs=0.05)
     # the same as the pipeline fed directly with the samples that went into the log (MAVLink
     # rounds them to float32, whole milliseconds and microseconds)
-    direct = FaultPipeline(vehicle).feed_all(samples)
+    direct = FaultPipeline(vehicle, settings=FddSettings(airborne_min_height_m=0.0))
+    direct = direct.feed_all(samples)
     faults = [e for e in events if e["event"].startswith("fault")]
     direct_faults = [e for e in direct if e["event"].startswith("fault")]
     assert [(e["event"], e["rotor"]) for e in faults] == [
@@ -167,16 +171,17 @@ def test_rflymad_motor_fault_with_the_generic_preset(capsys):
     actuator_outputs in microseconds, 900 disarmed, 1000..2000 armed, at 10 Hz).
 
     What the pipeline finds, honestly: this vehicle hovers at about 1263 us (throttle 0.26), far
-    below the generic preset's hover throttle (0.43), so the airborne gate (mean PWM >= 0.8 hover)
-    opens only once the controller drives the motors up after the fault, at about 34.5 s.
-    Within 0.5 s all four rotors alarm (model_mismatch) and the vehicle is disarmed at 36.3 s:
-    no rotor is identified. A preset fitted to this airframe would be needed for more."""
+    below the generic preset's hover throttle (0.43), so the airborne gate (mean PWM >= 0.8 hover,
+    and clear of the ground) opens only once the controller drives the motors up after the
+    fault, at about 35.6 s. Within 0.5 s all four rotors alarm (model_mismatch) and the vehicle
+    is disarmed at 36.3 s: no rotor is identified. A preset fitted to this airframe would be
+    needed for more (next test)."""
     summary = _replay_generic(capsys, "rflymad_TestCase_1_1000000000.ulg")
     events = summary["events"]
     started = of(events, "fdd_started")
-    assert len(started) == 1 and 33.06 < started[0]["t_vehicle_s"] < 35.0
+    assert len(started) == 1 and 33.06 < started[0]["t_vehicle_s"] < 36.0
     detected = of(events, "fault_detected")
-    assert len(detected) == 4 and all(e["t_vehicle_s"] < 35.5 for e in detected)
+    assert len(detected) == 4 and all(e["t_vehicle_s"] < 36.3 for e in detected)
     assert of(events, "model_mismatch")
     assert not of(events, "fault_identified")
     assert [e["reason"] for e in of(events, "fdd_stopped")] == ["disarmed"]
@@ -185,7 +190,7 @@ def test_rflymad_motor_fault_with_the_generic_preset(capsys):
 def test_rflymad_with_the_thrust_gain_fitted_to_its_hover_throttle(tmp_path, capsys):
     """The generic preset with K fitted to this log's hover throttle (about 0.263 at 1263 us:
     K = m g / (4 * 0.263) = 14 N) instead of guessed. Then FDD starts in the climb at about
-    14.9 s and the ~19 s of healthy flight before the injection at 33.06 s raise no alarm. After
+    15.4 s and the ~19 s of healthy flight before the injection at 33.06 s raise no alarm. After
     it, the vehicle tumbles within a second (roll past 150 deg; output 1 pinned at 2000 us),
     telemetry is 10 Hz, and the first alarm (about 34.2 s) is on output 1, the motor the
     controller saturates, but the other three follow within 0.3 s: model_mismatch, no rotor
