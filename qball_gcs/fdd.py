@@ -207,6 +207,7 @@ class FaultPipeline:
         self._low_since_s: float | None = None
         self._converter.reset()
         self._ground_z_m = math.inf  # lowest height seen while not estimating: the ground
+        self._high_since_s: float | None = None  # since when rotor PWM has been near hover
         self._next_record_s = -math.inf
 
     def _process(self, t_s: float, kind: str, values: tuple, events: list) -> None:
@@ -344,13 +345,19 @@ class FaultPipeline:
             return
         if any(s.missing for s in self._streams.values()):
             return
-        if mean_pwm >= self.settings.airborne_start_fraction * self._hover_pwm and self._lifted():
+        if mean_pwm < self.settings.airborne_start_fraction * self._hover_pwm:
+            self._high_since_s = None
+            return
+        if self._high_since_s is None:
+            self._high_since_s = t_s
+        if self._lifted() or t_s - self._high_since_s >= self.settings.airborne_settle_s:
             self._start(t_s, events)
 
     def _lifted(self) -> bool:
         """Clear of the ground: the model has no ground contact, so started while the vehicle
         still sits on it (hover PWM is reached before lift-off) the estimate reads the ground's
-        support as lost thrust on every rotor."""
+        support as lost thrust on every rotor. A log that starts in the air never climbs from
+        its lowest point; for it, hover PWM held for airborne_settle_s is enough."""
         position = self._latest.get("position")
         if position is None:
             return False

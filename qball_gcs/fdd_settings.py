@@ -55,6 +55,9 @@ class FddSettings(BaseModel):
     airborne_min_height_m: float = Field(
         0.1, ge=0, description="FDD starts only this far above the lowest height seen [m]"
     )
+    airborne_settle_s: float = Field(
+        2.0, ge=0, description="... or once rotor PWM has been near hover this long [s]"
+    )
     restored_after_s: float = Field(
         1.0, ge=0, description="a missing stream counts as back after this long without a gap"
     )

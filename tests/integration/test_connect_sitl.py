@@ -250,7 +250,7 @@ def test_link_loss_then_resume_or_land(tmp_path, on_return):
         assert "replanned" in kinds and kinds[-1] == "mission_complete"
         assert gcs.named("leg_done")[0]["error_m"] <= 0.05, [
             (e["event"], e["t_vehicle_s"], e.get("mode"), e.get("settling_time_s"))
-            for e in gcs.events[[x["event"] for x in gcs.events].index("link_lost"):]
+            for e in gcs.events[[x["event"] for x in gcs.events].index("link_lost") :]
         ]
     else:
         assert code == 4, stderr
