@@ -66,3 +66,29 @@ def test_complete_rotor_loss_lands_with_the_reason(tmp_path):
     assert "rotors 2 and" in decision["reason"]
     assert "landed" in [e["event"] for e in gcs.events]
     assert "landed after a rotor fault" in stderr
+
+
+def test_session_log_replays_to_the_same_diagnosis(fig2_flight, tmp_path_factory):
+    """Replay runs the live pipeline over the session tlog the flight wrote: the same fault
+    events within 0.1 s and w within 0.02 (issue: replay round trip)."""
+    import json
+    import subprocess
+    import sys
+
+    code, stderr, gcs = fig2_flight
+    connected = gcs.named("connected")[0]
+    done = subprocess.run(
+        [sys.executable, "-m", "qball_gcs.cli", "replay", connected["log"], "--config",
+         "paper_fig1", "--json"],
+        capture_output=True, text=True, timeout=120,
+    )  # fmt: skip
+    assert done.returncode == 0, done.stderr
+    replayed = json.loads(done.stdout)["events"]
+    for kind in ("fault_detected", "fault_identified"):
+        (live,) = gcs.named(kind)
+        (again,) = [e for e in replayed if e["event"] == kind]
+        assert again["rotor"] == live["rotor"]
+        assert again["t_vehicle_s"] == pytest.approx(live["t_vehicle_s"], abs=0.1)
+    live_w = gcs.named("fault_identified")[0]["w"]
+    replay_w = next(e for e in replayed if e["event"] == "fault_identified")["w"]
+    assert replay_w == pytest.approx(live_w, abs=0.02)
