@@ -237,7 +237,9 @@ def pause_during_leg(sitl, gcs) -> float:
 @pytest.mark.parametrize("on_return", ["resume", "land"])
 def test_link_loss_then_resume_or_land(tmp_path, on_return):
     mission = write_mission(tmp_path, on_link_return=f'"{on_return}"')
-    with vehicle_and_gcs(tmp_path, gcs_args=["--mission", str(mission)]) as (sitl, gcs):
+    # At 4x the vehicle's 1 s offboard-loss timer is 250 ms of wall time to resume within.
+    args = ["--mission", str(mission)]
+    with vehicle_and_gcs(tmp_path, gcs_args=args, speedup=4.0) as (sitl, gcs):
         stopped_at = pause_during_leg(sitl, gcs)
         _, lost_at = gcs.wait_event("link_lost", timeout_s=5)
         gcs.wait_event("link_restored", timeout_s=30)
