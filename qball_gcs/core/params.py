@@ -8,6 +8,7 @@ motor command (0 .. pwm_saturation, 0.05 on the Qball-X4).
 from __future__ import annotations
 
 import math
+from functools import cached_property
 
 from pydantic import BaseModel, ConfigDict, Field, model_validator
 
@@ -46,10 +47,16 @@ class VehicleParams(_Frozen):
     pwm_saturation: float = Field(0.05, gt=0, description="largest PWM a motor accepts")
     esc: EscMapping = EscMapping()
 
-    @property
+    @cached_property
     def hover_pwm(self) -> float:
         """PWM per healthy motor that holds hover: m g / 4 K."""
         return self.mass_kg * self.gravity_m_s2 / (4.0 * self.thrust_gain_n)
+
+    @cached_property
+    def snap_pwm_per_m_s4(self) -> tuple[float, float]:
+        """(J1, J2) / (2 g K L): rotor PWM per unit x and y (eq 19)."""
+        per = 1.0 / (2.0 * self.gravity_m_s2 * self.thrust_gain_n * self.arm_length_m)
+        return self.inertia_pitch_kg_m2 * per, self.inertia_roll_kg_m2 * per
 
     def pwm_to_us(self, pwm: float) -> float:
         span = self.esc.pwm_us_at_saturation - self.esc.pwm_us_at_zero
@@ -75,10 +82,19 @@ class PlanningLimits(_Frozen):
         that only rotor limits can bound, so the motors' own saturation stands in)."""
         return self if self.u_max is not None else self.model_copy(update={"u_max": u_max})
 
-    @property
+    @cached_property
+    def bounds(self) -> tuple[float | None, float | None, float | None]:
+        """(rho_theta theta_max [rad], rho_phi phi_max [rad], rho_u u_max): the limits a plan
+        must meet, None where not applied. Computed once: planners read them per plan."""
+        pitch = None if self.theta_max_rad is None else self.rho_theta * self.theta_max_rad
+        roll = None if self.phi_max_rad is None else self.rho_phi * self.phi_max_rad
+        pwm = None if self.u_max is None else self.rho_u * self.u_max
+        return pitch, roll, pwm
+
+    @cached_property
     def theta_max_rad(self) -> float | None:
         return None if self.theta_max_deg is None else math.radians(self.theta_max_deg)
 
-    @property
+    @cached_property
     def phi_max_rad(self) -> float | None:
         return None if self.phi_max_deg is None else math.radians(self.phi_max_deg)

@@ -110,6 +110,10 @@ _PAPER_ROTOR_CANDIDATES = tuple(
         (C_PAPER, (3.0 - C_PAPER) * math.exp(-C_PAPER)),
     )
 )
+# A candidate is real when its shape has the sign of a_i R / u_bar_i: split them by sign once, so
+# that the complex ones are dropped without being computed.
+_REAL_WHEN_POSITIVE = tuple(c for c in _PAPER_ROTOR_CANDIDATES if c[1] > 0.0)
+_REAL_WHEN_NEGATIVE = tuple(c for c in _PAPER_ROTOR_CANDIDATES if c[1] < 0.0)
 _PAPER_ROTOR_SIGNS = ((0, 1.0), (0, -1.0), (1, -1.0), (1, 1.0))  # (x or y, sign) per rotor, eq 19
 
 
@@ -128,32 +132,30 @@ def settling_time_paper(
     """
     c = C_PAPER
     g = vehicle.gravity_m_s2
+    pitch_bound, roll_bound, u_limit = limits.bounds
     best, binding = 0.0, None
-    if limits.theta_max_deg is not None and distance_x_m != 0.0:
-        best = c * math.sqrt(abs(distance_x_m) / (g * limits.rho_theta * limits.theta_max_rad))
+    if pitch_bound is not None and distance_x_m != 0.0:
+        best = c * math.sqrt(abs(distance_x_m) / (g * pitch_bound))
         binding = ("pitch", "max" if distance_x_m > 0 else "min", 0.0)
-    if limits.phi_max_deg is not None and distance_y_m != 0.0:
-        t = c * math.sqrt(abs(distance_y_m) / (g * limits.rho_phi * limits.phi_max_rad))
+    if roll_bound is not None and distance_y_m != 0.0:
+        t = c * math.sqrt(abs(distance_y_m) / (g * roll_bound))
         if t > best:
             best, binding = t, ("roll", "min" if distance_y_m > 0 else "max", 0.0)
-    if limits.u_max is None and 1.0 in loss:
+    if u_limit is None and 1.0 in loss:
         return hover_check(vehicle, limits, loss, c)
-    if limits.u_max is not None:
+    if u_limit is not None:
         hover = vehicle.hover_pwm
-        u_limit = limits.rho_u * limits.u_max
-        per_metre = 1.0 / (2.0 * g * vehicle.thrust_gain_n * vehicle.arm_length_m)
-        snap_coef = (
-            vehicle.inertia_pitch_kg_m2 * per_metre * distance_x_m,
-            vehicle.inertia_roll_kg_m2 * per_metre * distance_y_m,
-        )
+        per_x, per_y = vehicle.snap_pwm_per_m_s4
+        snap_coef = (per_x * distance_x_m, per_y * distance_y_m)
         best4 = best**4
         for rotor, (axis, sign) in enumerate(_PAPER_ROTOR_SIGNS):
             margin = (1.0 - loss[rotor]) * u_limit - hover
             if margin <= 0.0:
                 return hover_check(vehicle, limits, loss, c)
             coef_per_margin = sign * snap_coef[axis] / margin
-            # The three candidates t_s^4 of eq 23; a negative one is complex, so never the max.
-            for tau, scaled_shape in _PAPER_ROTOR_CANDIDATES:
+            # The real candidates t_s^4 of eq 23 for this sign; the largest wins.
+            real = _REAL_WHEN_POSITIVE if coef_per_margin > 0.0 else _REAL_WHEN_NEGATIVE
+            for tau, scaled_shape in real:
                 if scaled_shape * coef_per_margin > best4:
                     best4 = scaled_shape * coef_per_margin
                     binding = (ROTORS[rotor], "max", tau)
