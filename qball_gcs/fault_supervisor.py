@@ -64,6 +64,8 @@ class FaultSupervisor:
         """Vehicle listener: queue a telemetry sample (never blocks the receiver). When the
         estimator falls behind (a sped-up simulator, a slow machine) IMU samples are thinned
         first: position, attitude and the rotor commands carry the fault."""
+        if not self._running:
+            return
         if self._paused_reported or (
             self.clock is not None and self.clock.rate() > self.max_speedup
         ):  # sticky: after a pause of the vehicle the rate estimate starts again from 1
@@ -91,9 +93,11 @@ class FaultSupervisor:
         self._thread.start()
 
     def stop(self) -> None:
+        """Finish what is queued (landing is often the last thing it sees), then stop."""
         self._running = False
         if self._thread is not None:
             self._thread.join(timeout=2.0)
+            self._thread = None
 
     def poll(self) -> list[FaultDetected | FaultIdentified]:
         """Fault events the runner has not seen yet, oldest first."""
@@ -105,7 +109,7 @@ class FaultSupervisor:
                 return found
 
     def _work(self) -> None:
-        while self._running:
+        while self._running or not self._samples.empty():
             try:
                 sample = self._samples.get(timeout=0.1)
             except queue.Empty:

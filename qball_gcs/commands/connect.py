@@ -139,6 +139,8 @@ def fly_session(
         runner = MissionRunner(vehicle, mission, config, events, on_exit=on_exit,
                                streamer=streamer, faults=supervisor)  # fmt: skip
         legs = runner.run()
+        if supervisor is not None:
+            supervisor.stop()  # its last events (fdd_stopped on landing) come before the summary
         events.emit("mission_complete", legs=[
             {"settling_time_s": leg.settling_time_s, "binding": leg.binding,
              "error_m": leg.error_m, "peak_pitch_deg": leg.peak_pitch_deg}
