@@ -10,6 +10,7 @@ made up with a burst.
 
 from __future__ import annotations
 
+import gc
 import math
 import threading
 import time
@@ -133,6 +134,10 @@ class SetpointStreamer:
         self._paused = False
 
     def start(self) -> None:
+        # Everything loaded so far (numpy, scipy, numba, pydantic models) lives for the whole
+        # session: moved out of the collector's reach, a full collection no longer stalls the
+        # stream for 60-90 ms (measured in benchmarks/setpoint_stream.py).
+        gc.freeze()
         self._running = True
         self._thread = threading.Thread(target=self._loop, name="setpoints", daemon=True)
         self._thread.start()
@@ -147,7 +152,9 @@ class SetpointStreamer:
         while self._running:
             if not self._paused:
                 self._tick()
-            period_wall = 1.0 / (self.rate_hz * max(self.vehicle.clock.rate(), 1e-3))
+            # Never slower than real time: a momentary dip in the rate estimate (telemetry
+            # arriving in a clump) would otherwise stretch one period to 60 ms and more.
+            period_wall = 1.0 / (self.rate_hz * max(self.vehicle.clock.rate(), 1.0))
             next_wall += period_wall
             delay = next_wall - time.monotonic()
             if delay > 0:
