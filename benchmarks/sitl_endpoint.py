@@ -2,8 +2,8 @@
 telemetry encoding and UDP sends at the default stream rates) against the plant alone.
 
 Measures, in the same run:
-  plant      Simulation.advance in 20 ms chunks plus one sensors() read per chunk (the loop's
-             tick): the lockstep alternative without MAVLink;
+  plant      Simulation.advance in MAX_CHUNK_S chunks plus one sensors() read per chunk (the
+             loop's tick): the lockstep alternative without MAVLink;
   endpoint   SitlServer.run at a speed-up far beyond what it can reach, so it runs flat out,
              streaming to a loopback socket nobody reads (the kernel drops what overflows).
 Prints each real-time factor (simulated s per wall s) and their ratio; best of --repeats runs.
@@ -19,7 +19,7 @@ import time
 
 from qball_gcs.config import load_vehicle_config
 from sitl.link import LinkUrl, UdpLink
-from sitl.server import SitlOptions, SitlServer
+from sitl.server import MAX_CHUNK_S, SitlOptions, SitlServer
 from sitl.simulation import Simulation
 
 
@@ -29,7 +29,7 @@ def plant_factor(vehicle, wall_s: float) -> float:
     sim.command_position((0.0, 0.0, -1.0))
     start = time.perf_counter()
     while time.perf_counter() - start < wall_s:
-        sim.advance(0.02)
+        sim.advance(MAX_CHUNK_S)
         sim.sensors()
     return sim.t_s / (time.perf_counter() - start)
 
@@ -61,7 +61,7 @@ def main() -> None:
     Simulation(vehicle).advance(0.001)  # load the compiled kernel outside the timing
     plant = max(plant_factor(vehicle, args.seconds) for _ in range(args.repeats))
     endpoint = max(endpoint_factor(vehicle, args.seconds) for _ in range(args.repeats))
-    print(f"plant alone (20 ms chunks + sensors): {plant:8.1f} x real time")
+    print(f"plant alone ({MAX_CHUNK_S * 1000:g} ms chunks + sensors): {plant:8.1f} x real time")
     print(f"full SITL loop with MAVLink streams: {endpoint:8.1f} x real time")
     print(f"endpoint overhead: plant / full loop = {plant / endpoint:.2f}")
 

@@ -23,7 +23,7 @@ from sitl.link import LinkStats, UdpLink
 from sitl.modes import Style
 from sitl.params import ParamTable
 
-MAX_CHUNK_S = 0.02  # the autopilot reacts at least at 50 Hz of simulated time
+MAX_CHUNK_S = 0.01  # the autopilot reacts (and reads setpoints) at least at 100 Hz simulated
 
 
 @dataclass(frozen=True)
