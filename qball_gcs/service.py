@@ -198,9 +198,7 @@ class MissionRunner:
             self.streamer.hold(target)
 
     def _follow(self, plan: Plan, name: str) -> float:
-        t0 = self.vehicle.clock.now()
-        self.streamer.follow(plan.trajectory, t0)
-        self.record.segments.append((t0, plan.trajectory))
+        t0 = self.fly_trajectory(plan.trajectory)
         self.events.emit(
             "leg_started", leg=name, settling_time_s=plan.settling_time_s,
             binding=plan.binding.limit if plan.binding else None,
@@ -316,9 +314,7 @@ class MissionRunner:
             self.events.emit("decision", decision="land", reason=plan.reason)
             self._land()
             raise LinkLost(f"re-plan after link loss infeasible: {plan.reason}")
-        t0 = vehicle.clock.now()
-        self.streamer.follow(plan.trajectory, t0)
-        self.record.segments.append((t0, plan.trajectory))
+        t0 = self.fly_trajectory(plan.trajectory)
         self.streamer.resume()
         if vehicle.mode is not Mode.OFFBOARD:
             self._wait_vehicle_s(_LIFTOFF_HOLD_S, watch_link=False)

@@ -126,7 +126,7 @@ def plan_leg(
     if not result.feasible:
         return Plan(False, mode, None, None, result.reason, None, None, loss)
     if result.settling_time_s == 0.0:  # already there, at rest: hold the target
-        hold = Trajectory.between(target, target, 1.0, c=result.c)
+        hold = Trajectory.hold(target, c=result.c)
         return Plan(True, mode, 0.0, None, None, hold, _peaks_at_rest(vehicle, loss), loss)
     trajectory = Trajectory.between(
         start, target, result.settling_time_s, start_rate=start_rate, c=result.c

@@ -110,6 +110,11 @@ class Trajectory:
         )
         return cls(axes=axes, settling_time_s=settling_time_s, c=c)  # type: ignore[arg-type]
 
+    @classmethod
+    def hold(cls, pose: tuple[float, float, float, float], c: float = C_EXACT) -> Trajectory:
+        """A trajectory that stays at `pose` (x, y, z, yaw): every derivative zero."""
+        return cls.between(pose, pose, 1.0, c=c)
+
     @property
     def duration_s(self) -> float:
         return self.settling_time_s

@@ -32,11 +32,6 @@ class SetpointKind(StrEnum):
     ATTITUDE = "attitude"  # attitude + thrust
 
 
-def hold_trajectory(position: tuple[float, float, float, float]) -> Trajectory:
-    """A trajectory that stays at `position` (x, y, z, yaw in the paper frame)."""
-    return Trajectory.between(position, position, 1.0)
-
-
 def ned_setpoint(sample: TrajectorySample):
     """(position, velocity, acceleration) in NED and yaw [rad, NED] of one trajectory sample."""
     x, y, z, yaw = sample.position
@@ -116,7 +111,7 @@ class SetpointStreamer:
             self._trajectory, self._t0_vehicle_s = trajectory, t0_vehicle_s
 
     def hold(self, position: tuple[float, float, float, float]) -> None:
-        self.follow(hold_trajectory(position), self.vehicle.clock.now())
+        self.follow(Trajectory.hold(position), self.vehicle.clock.now())
 
     def current(self) -> tuple[Trajectory | None, float]:
         with self._lock:

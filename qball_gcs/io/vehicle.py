@@ -14,9 +14,6 @@ import time
 from dataclasses import dataclass
 
 from qball_gcs.core.telemetry import (
-    AttitudeSample,
-    ImuSample,
-    MotorOutputSample,
     PositionSample,
     VehicleStatusSample,
 )
@@ -255,8 +252,7 @@ class Vehicle:
         sample = self._codec.decode(message)
         if sample is None or isinstance(sample, VehicleStatusSample):
             return
-        if isinstance(sample, PositionSample | AttitudeSample | MotorOutputSample | ImuSample):
-            self.clock.observe(sample.t_vehicle_s)
+        self.clock.observe(sample.t_vehicle_s)  # every timed sample (status was returned above)
         self._latest[type(sample)] = sample
         for listener in self._listeners:
             listener(sample)
