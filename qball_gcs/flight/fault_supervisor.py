@@ -10,6 +10,7 @@ counted rather than letting the estimate fall ever further behind.
 
 from __future__ import annotations
 
+import math
 import queue
 import threading
 from dataclasses import dataclass
@@ -22,6 +23,7 @@ from qball_gcs.core.telemetry import ImuSample
 
 _QUEUE_LIMIT = 20000
 _THIN_ABOVE = 300  # samples waiting: behind by a fraction of a second, thin the IMU stream
+_ESTIMATE_EVERY_S = 0.02  # vehicle time between snapshots of the estimate for latest_estimate
 
 
 @dataclass(frozen=True)
@@ -55,6 +57,12 @@ class FaultSupervisor:
         self._running = False
         self._ended = False
         self._thread: threading.Thread | None = None
+        self._latest = None  # an Estimate, replaced whole by the worker (readers need no lock)
+
+    def latest_estimate(self):
+        """The newest rotor-loss estimate (core/ukf_values.Estimate: vehicle time, w1..w4 and
+        their sigmas), or None while the estimator does not run. Safe from any thread."""
+        return self._latest
 
     def on_sample(self, sample) -> None:
         """Vehicle listener: queue a telemetry sample (never blocks the receiver). When the
@@ -125,6 +133,16 @@ class FaultSupervisor:
                 raise
             for record in records:
                 self._report(record)
+            self._snapshot()
+
+    def _snapshot(self) -> None:
+        estimator = self.pipeline.estimator
+        if estimator is None:
+            self._latest = None
+            return
+        since_s = math.inf if self._latest is None else estimator.t_s - self._latest.t_s
+        if since_s >= _ESTIMATE_EVERY_S or since_s < 0.0:  # < 0: a new run of the estimator
+            self._latest = estimator.estimate()
 
     def _report(self, record: dict) -> None:
         fields = {key: value for key, value in record.items() if key != "event"}

@@ -1,12 +1,18 @@
 """MAVLink links opened from URLs (qball_gcs/shared/urls.py), with every message in both
 directions logged as it goes. Malformed packets are counted and skipped; `send` is safe from
 several threads.
+
+qball-gcs speaks as a component of the ground-station system: system id 255 (ArduCopter's
+SYSID_MYGCS default, so the autopilot counts it as its GCS's traffic) and component id 191,
+MAV_COMP_ID_ONBOARD_COMPUTER, so that an operator's own ground station (190 or MAVProxy's 230)
+beside it on a forward (io/router.py) is a different component.
 """
 
 from __future__ import annotations
 
 import contextlib
 import os
+import socket
 import threading
 import time
 from dataclasses import dataclass
@@ -14,7 +20,7 @@ from dataclasses import dataclass
 from qball_gcs.shared.urls import LinkError, LinkUrl, parse_url, to_mavsdk, to_pymavlink
 
 DEFAULT_GCS_SYSTEM_ID = 255
-DEFAULT_GCS_COMPONENT_ID = 190  # MAV_COMP_ID_MISSIONPLANNER
+DEFAULT_COMPONENT_ID = 191  # MAV_COMP_ID_ONBOARD_COMPUTER
 
 
 @dataclass
@@ -22,12 +28,15 @@ class LinkStats:
     received: int = 0
     sent: int = 0
     bad_packets: int = 0
+    relayed: int = 0  # frames from forwards written to the vehicle as they came
 
 
 class Link:
     """A live MAVLink connection (pymavlink underneath), MAVLink 2, ardupilotmega dialect.
 
-    `tap(message, outgoing)` is called for every message received or sent, e.g. a tlog writer.
+    `tap(message, outgoing)` is called for every message received, sent or relayed, e.g. a tlog
+    writer. `mirror(frame)` gets the raw bytes of every frame received from the vehicle and of
+    every message sent to it (not of relayed ones), e.g. the forwards of io/router.py.
     """
 
     def __init__(
@@ -35,14 +44,16 @@ class Link:
         url: LinkUrl,
         *,
         source_system: int = DEFAULT_GCS_SYSTEM_ID,
-        source_component: int = DEFAULT_GCS_COMPONENT_ID,
+        source_component: int = DEFAULT_COMPONENT_ID,
         tap=None,
+        mirror=None,
     ):
         self.url = url
         self.stats = LinkStats()
         self._tap = tap
+        self._mirror = mirror
         self._send_lock = threading.Lock()
-        self._conn = _open(url, source_system, source_component)
+        self._conn = open_connection(url, source_system, source_component)
         self.mav = self._conn.mav  # message constructors: link.mav.heartbeat_encode(...)
 
     def recv(self, timeout_s: float):
@@ -66,6 +77,8 @@ class Link:
             self.stats.received += 1
             if self._tap is not None:
                 self._tap(message, False)
+            if self._mirror is not None:
+                self._mirror(bytes(message.get_msgbuf()))  # as it came: signature, sender kept
             return message
 
     def send(self, message) -> None:
@@ -78,6 +91,19 @@ class Link:
             self.stats.sent += 1
             if self._tap is not None:
                 self._tap(message, True)
+            if self._mirror is not None:
+                self._mirror(bytes(message.get_msgbuf()))
+
+    def relay(self, message) -> None:
+        """Write a frame another station sent (a forward) to the vehicle unchanged, and log it."""
+        with self._send_lock:
+            try:
+                self._conn.write(message.get_msgbuf())
+            except OSError:
+                return
+            self.stats.relayed += 1
+            if self._tap is not None:
+                self._tap(message, True)
 
     @property
     def bad_packets(self) -> int:
@@ -88,12 +114,16 @@ class Link:
             self._conn.close()
 
 
-def _open(url: LinkUrl, source_system: int, source_component: int):
+def open_connection(url: LinkUrl, source_system: int, source_component: int):
+    """A pymavlink connection for `url` (MAVLink 2, ardupilotmega, robust parsing); LinkError
+    with the reason when it cannot be opened, or when its host does not resolve."""
     # pymavlink picks MAVLink 1 or 2 from this variable when the dialect is loaded.
     os.environ["MAVLINK20"] = "1"
     from pymavlink import mavutil
 
     mavutil.set_dialect("ardupilotmega")
+    if url.scheme != "serial":
+        _resolve(url)
     try:
         conn = mavutil.mavlink_connection(
             to_pymavlink(url),
@@ -109,6 +139,14 @@ def _open(url: LinkUrl, source_system: int, source_component: int):
         raise LinkError(f"{url}: cannot open: {exc}") from None
     conn.mav.robust_parsing = True
     return conn
+
+
+def _resolve(url: LinkUrl) -> None:
+    """pymavlink's udpout swallows a host that does not resolve, on every send: say so now."""
+    try:
+        socket.getaddrinfo(url.host, url.port, type=socket.SOCK_DGRAM)
+    except OSError as exc:
+        raise LinkError(f"{url}: cannot resolve {url.host!r}: {exc.strerror or exc}") from None
 
 
 __all__ = ["Link", "LinkError", "LinkStats", "LinkUrl", "parse_url", "to_mavsdk", "to_pymavlink"]

@@ -1,8 +1,9 @@
 """A connected vehicle: who it is, what it reports, and the commands a ground station sends.
 
 Runs a receiver thread that keeps the latest telemetry (through io/codec.py), the vehicle clock,
-heartbeat times (for link-loss detection) and command acknowledgements, and a 1 Hz ground-station
-heartbeat. PX4 and ArduPilot differences live in io/modes.py and here, nowhere else.
+heartbeat times (for link-loss detection) and command acknowledgements, and a 1 Hz heartbeat of
+qball-gcs's own (MAV_TYPE_ONBOARD_CONTROLLER: a companion, not the operator's ground station; see
+io/link.py for its ids). PX4 and ArduPilot differences live in io/modes.py and here, nowhere else.
 """
 
 from __future__ import annotations
@@ -32,7 +33,7 @@ MAV_CMD_REQUEST_MESSAGE = 512
 MAV_RESULT_ACCEPTED = 0
 MAV_RESULT_TEMPORARILY_REJECTED = 1
 MAV_RESULT_IN_PROGRESS = 5
-MAV_TYPE_GCS = 6
+MAV_TYPE_ONBOARD_CONTROLLER = 18
 MAV_AUTOPILOT_INVALID = 8
 MAV_LANDED_STATE_ON_GROUND = 1
 AUTOPILOT_VERSION_ID = 148
@@ -122,7 +123,7 @@ class Vehicle:
         deadline = time.monotonic() + timeout_s
         heartbeat = None
         while time.monotonic() < deadline:
-            _send_gcs_heartbeat(link)  # udpout / tcp peers only answer once they hear us
+            _send_heartbeat(link)  # udpout / tcp peers only answer once they hear us
             message = link.recv(0.5)
             if _is_autopilot_heartbeat(message):
                 heartbeat = message
@@ -316,7 +317,8 @@ class Vehicle:
                 self._on_heartbeat(message)
             return
         if kind == "COMMAND_ACK":
-            self._acks[message.command] = message.result
+            if self._ack_is_ours(message):
+                self._acks[message.command] = message.result
             return
         if kind == "EXTENDED_SYS_STATE":
             self._landed_state = message.landed_state
@@ -335,6 +337,14 @@ class Vehicle:
         for listener in self._listeners:
             listener(sample)
 
+    def _ack_is_ours(self, message) -> bool:
+        """An acknowledgement of our command, not of one the operator's GCS sent through a
+        forward (MAVLink 2 acks name whom they answer; 0 is anyone, as in MAVLink 1)."""
+        me = self.link.mav
+        target_system = getattr(message, "target_system", 0)
+        target_component = getattr(message, "target_component", 0)
+        return target_system in (0, me.srcSystem) and target_component in (0, me.srcComponent)
+
     def _on_heartbeat(self, message) -> None:
         status = self._codec.decode(message)  # arming state: fault diagnosis reads it too
         if status is not None:
@@ -345,7 +355,7 @@ class Vehicle:
 
     def _heartbeat_loop(self) -> None:
         while self._running:
-            _send_gcs_heartbeat(self.link)
+            _send_heartbeat(self.link)
             for _ in range(10):
                 if not self._running:
                     return
@@ -361,8 +371,12 @@ def _is_autopilot_heartbeat(message) -> bool:
     )
 
 
-def _send_gcs_heartbeat(link: Link) -> None:
-    link.send(link.mav.heartbeat_encode(MAV_TYPE_GCS, MAV_AUTOPILOT_INVALID, 0, 0, 4))
+def _send_heartbeat(link: Link) -> None:
+    # ONBOARD_CONTROLLER, not GCS: PX4 counts only MAV_TYPE_GCS heartbeats as its ground-station
+    # link, so its data-link-loss failsafe (NAV_DLL_ACT) follows the operator's station, never
+    # qball-gcs; ArduCopter's FS_GCS counts any heartbeat of system SYSID_MYGCS (255, ours).
+    beat = link.mav.heartbeat_encode(MAV_TYPE_ONBOARD_CONTROLLER, MAV_AUTOPILOT_INVALID, 0, 0, 4)
+    link.send(beat)
 
 
 def _autopilot_uid(link: Link, system_id: int, component_id: int, timeout_s: float) -> int | None:
