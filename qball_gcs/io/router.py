@@ -65,6 +65,7 @@ class Forward:
             thread.start()
 
     def close(self) -> None:
+        """Stop, after sending what is queued (the session's last status texts) for up to 2 s."""
         self._running = False
         with self._ready:
             self._ready.notify_all()
@@ -74,10 +75,12 @@ class Forward:
             self._conn.close()
 
     def _send_loop(self) -> None:
-        while self._running:
+        while True:
             with self._ready:
                 while self._running and not self._queue:
                     self._ready.wait(0.5)
+                if not self._queue:
+                    return  # closed, and all sent
                 frames = list(self._queue)
                 self._queue.clear()
             for frame in frames:

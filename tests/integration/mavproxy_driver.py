@@ -14,16 +14,21 @@ from pathlib import Path
 
 
 class MavproxyProcess:
-    def __init__(self, master_url: str):
+    """log_dir: MAVProxy logs what it receives there (`log_dir/mav.tlog`, written as it goes)
+    and keeps its state files there too; without it, it writes nothing (--no-state)."""
+
+    def __init__(self, master_url: str, log_dir: Path | None = None):
         script = Path(sys.executable).parent / "mavproxy.py"
         env = dict(os.environ, PYTHONUNBUFFERED="1")
+        state = ["--no-state"] if log_dir is None else [f"--logfile={log_dir / 'mav.tlog'}"]
+        self.log = None if log_dir is None else log_dir / "mav.tlog"
         self.proc = subprocess.Popen(
             [
-                sys.executable, str(script), f"--master={master_url}", "--no-state",
+                sys.executable, str(script), f"--master={master_url}", *state,
                 "--default-modules=arm,mode,cmdlong",
             ],
             stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
-            text=True, env=env,
+            text=True, env=env, cwd=log_dir,
         )  # fmt: skip
         self.lines: queue.Queue[str] = queue.Queue()
         self.transcript: list[str] = []
