@@ -19,6 +19,7 @@ from integration.conftest import sitl_process
 from integration.mavproxy_driver import MavproxyProcess
 from integration.ports import free_udp_port
 from integration.test_connect_sitl import FIG1A_SETTLING_S, gcs_process, read_tlog
+from qball_gcs.shared.urls import parse_url
 
 ONBOARD_CONTROLLER = 18  # MAV_TYPE
 ARDUCOPTER_LOITER = 5  # custom_mode
@@ -160,3 +161,16 @@ def test_routing_both_ways_and_the_estimate_as_named_values(tmp_path):
     assert stamps == sorted(stamps)  # on the vehicle's clock, in order
     attitude_ms = [m.time_boot_ms for m in station.named("ATTITUDE")]
     assert attitude_ms[0] < stamps[0] < stamps[-1] < attitude_ms[-1]
+
+
+def test_a_forward_that_cannot_be_opened_ends_before_anything_is_sent(tmp_path):
+    """One line, exit 2, no session log (tests/io/test_router.py has the other reasons)."""
+    vehicle, closed = free_udp_port(), free_udp_port()
+    url = f"tcp:127.0.0.1:{closed}"  # nobody accepts there
+    with gcs_process(["connect", f"udp:127.0.0.1:{vehicle}", "--forward", url,
+                      "--log-dir", str(tmp_path)]) as gcs:  # fmt: skip
+        code, stderr = gcs.finish(timeout_s=30)
+    assert code == 2 and "Traceback" not in stderr
+    (line,) = stderr.strip().splitlines()
+    assert f"--forward {parse_url(url)}: cannot open" in line
+    assert not list(tmp_path.iterdir())

@@ -95,6 +95,8 @@ def test_a_forward_that_cannot_be_opened_is_one_clear_error():
         port = taken.getsockname()[1]
         with pytest.raises(LinkError, match=rf"--forward udpin:127.0.0.1:{port}: cannot open"):
             Router.open([parse_url(f"udpout:127.0.0.1:{port}"), parse_url(f"udp:127.0.0.1:{port}")])
+    with pytest.raises(LinkError, match="cannot resolve 'no-such-host.invalid'"):
+        Router.open([parse_url("udpout:no-such-host.invalid:14550")])
     vehicle = parse_url("udp:127.0.0.1:14550")
     with pytest.raises(LinkError, match="the vehicle's link"):
         Router.open([parse_url("udpin:127.0.0.1:14550")], vehicle)
