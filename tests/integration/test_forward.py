@@ -18,18 +18,35 @@ from pymavlink import mavutil
 from integration.conftest import sitl_process
 from integration.mavproxy_driver import MavproxyProcess
 from integration.ports import free_udp_port
-from integration.test_connect_sitl import FIG1A_SETTLING_S, gcs_process, read_tlog
+from integration.test_connect_sitl import gcs_process, read_tlog
 from qball_gcs.shared.urls import parse_url
 
 ONBOARD_CONTROLLER = 18  # MAV_TYPE
 ARDUCOPTER_LOITER = 5  # custom_mode
 SETPOINT = "SET_POSITION_TARGET_LOCAL_NED"
+# A short hop (0.5 m under the 10 deg pitch limit: 3.15 s) with 1 s of settling, to keep these
+# flights short at the modest speed-ups fault diagnosis and a loaded machine allow.
+SHORT_MISSION = """
+name = "hop"
+vehicle = "qball_x4"
+altitude_m = 0.3
+settle_s = 1.0
+[limits]
+theta_max_deg = 10.0
+u_max = 0.05
+[[legs]]
+north_m = -0.5
+east_m = 0.0
+"""
+HOP_SETTLING_S = 3.15
 
 
 def _connect_args(vehicle_port: int, forward_port: int, log_dir) -> list[str]:
+    mission = log_dir / "hop.toml"
+    mission.write_text(SHORT_MISSION)
     return [
         "connect", f"udp:127.0.0.1:{vehicle_port}", "--forward", f"udpout:127.0.0.1:{forward_port}",
-        "--json-events", "--timeout", "30", "--log-dir", str(log_dir),
+        "--json-events", "--timeout", "30", "--log-dir", str(log_dir), "--mission", str(mission),
     ]  # fmt: skip
 
 
@@ -136,7 +153,7 @@ def test_routing_both_ways_and_the_estimate_as_named_values(tmp_path):
     assert code == 0, stderr
     done = gcs.named("mission_complete")[0]
     leg = next(e for e in gcs.named("leg_started") if e["leg"] == "leg 1")
-    assert leg["settling_time_s"] == pytest.approx(FIG1A_SETTLING_S, abs=0.01)
+    assert leg["settling_time_s"] == pytest.approx(HOP_SETTLING_S, abs=0.01)
 
     # the vehicle to the station, and the station's request to the vehicle and its answer back
     assert station.named("ATTITUDE") and station.named("HEARTBEAT", ours=False)
@@ -155,7 +172,7 @@ def test_routing_both_ways_and_the_estimate_as_named_values(tmp_path):
     assert names == {f"w{i}{sd}" for i in range(1, 5) for sd in ("", "_sd")}
     w = [m.value for m in values if m.name == "w2"]
     sd = [m.value for m in values if m.name == "w2_sd"]
-    assert len(w) >= 30  # several seconds of flight at 10 Hz
+    assert len(w) >= 20  # seconds of flight at 10 Hz
     assert max(abs(v) for v in w) < 0.1 and min(sd) > 0.0  # healthy, and uncertain
     stamps = [m.time_boot_ms for m in values if m.name == "w1"]
     assert stamps == sorted(stamps)  # on the vehicle's clock, in order
