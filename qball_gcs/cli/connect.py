@@ -132,7 +132,7 @@ def run(args) -> int:
         router.start(opened[0].relay)
         operators.append(OperatorFeed(opened[0]))
         events.subscribe(lambda record: _tell(operators[0], record))
-        reached.append(Vehicle.connect(opened[0], args.timeout))
+        reached.append(Vehicle.connect(opened[0], args.timeout, companion=bool(router.forwards)))
         return reached[0]
 
     def stats() -> dict:

@@ -2,10 +2,15 @@
 directions logged as it goes. Malformed packets are counted and skipped; `send` is safe from
 several threads.
 
-qball-gcs speaks as a component of the ground-station system: system id 255 (ArduCopter's
-SYSID_MYGCS default, so the autopilot counts it as its GCS's traffic) and component id 191,
-MAV_COMP_ID_ONBOARD_COMPUTER, so that an operator's own ground station (190 or MAVProxy's 230)
-beside it on a forward (io/router.py) is a different component.
+Who qball-gcs is on the link depends on its role:
+- alone, it is the vehicle's ground station: system 255 (ArduCopter's SYSID_MYGCS default, so
+  ArduCopter's GCS failsafe covers qball-gcs's death), component 190, a MAV_TYPE_GCS heartbeat;
+- beside an operator's ground station on a forward (io/router.py), it becomes a companion of the
+  vehicle once the vehicle is heard (`become_companion`): the vehicle's own system id, component
+  191 (MAV_COMP_ID_ONBOARD_COMPUTER), a MAV_TYPE_ONBOARD_CONTROLLER heartbeat. Ground stations
+  file status texts by system (QGroundControl ignores and warns about a "vehicle" using its own
+  id 255), and the operator's GCS, not qball-gcs, is then the one the autopilot's GCS failsafe
+  watches.
 """
 
 from __future__ import annotations
@@ -20,7 +25,10 @@ from dataclasses import dataclass
 from qball_gcs.shared.urls import LinkError, LinkUrl, parse_url, to_mavsdk, to_pymavlink
 
 DEFAULT_GCS_SYSTEM_ID = 255
-DEFAULT_COMPONENT_ID = 191  # MAV_COMP_ID_ONBOARD_COMPUTER
+DEFAULT_GCS_COMPONENT_ID = 190  # MAV_COMP_ID_MISSIONPLANNER
+COMPANION_COMPONENT_ID = 191  # MAV_COMP_ID_ONBOARD_COMPUTER
+MAV_TYPE_GCS = 6
+MAV_TYPE_ONBOARD_CONTROLLER = 18
 
 
 @dataclass
@@ -44,7 +52,7 @@ class Link:
         url: LinkUrl,
         *,
         source_system: int = DEFAULT_GCS_SYSTEM_ID,
-        source_component: int = DEFAULT_COMPONENT_ID,
+        source_component: int = DEFAULT_GCS_COMPONENT_ID,
         tap=None,
         mirror=None,
     ):
@@ -55,6 +63,14 @@ class Link:
         self._send_lock = threading.Lock()
         self._conn = open_connection(url, source_system, source_component)
         self.mav = self._conn.mav  # message constructors: link.mav.heartbeat_encode(...)
+        self.heartbeat_type = MAV_TYPE_GCS
+
+    def become_companion(self, vehicle_system_id: int) -> None:
+        """From now on speak as a component of the vehicle's own system (see the module text)."""
+        with self._send_lock:
+            self.mav.srcSystem = vehicle_system_id
+            self.mav.srcComponent = COMPANION_COMPONENT_ID
+            self.heartbeat_type = MAV_TYPE_ONBOARD_CONTROLLER
 
     def recv(self, timeout_s: float):
         """The next valid message, or None after timeout_s; bad packets are counted and skipped."""

@@ -18,7 +18,7 @@ import contextlib
 import threading
 from dataclasses import dataclass
 
-from qball_gcs.io.link import DEFAULT_COMPONENT_ID, DEFAULT_GCS_SYSTEM_ID, open_connection
+from qball_gcs.io.link import COMPANION_COMPONENT_ID, DEFAULT_GCS_SYSTEM_ID, open_connection
 from qball_gcs.shared.urls import LinkError, LinkUrl
 
 QUEUE_FRAMES = 2000  # per forward: about 4 s of everything at the streams qball-gcs asks for
@@ -117,7 +117,7 @@ class Router:
         forwards: list[Forward] = []
         try:
             for url in urls:
-                conn = open_connection(url, DEFAULT_GCS_SYSTEM_ID, DEFAULT_COMPONENT_ID)
+                conn = open_connection(url, DEFAULT_GCS_SYSTEM_ID, COMPANION_COMPONENT_ID)
                 forwards.append(Forward(url, conn))
         except LinkError as exc:
             for forward in forwards:

@@ -2,8 +2,8 @@
 
 Runs a receiver thread that keeps the latest telemetry (through io/codec.py), the vehicle clock,
 heartbeat times (for link-loss detection) and command acknowledgements, and a 1 Hz heartbeat of
-qball-gcs's own (MAV_TYPE_ONBOARD_CONTROLLER: a companion, not the operator's ground station; see
-io/link.py for its ids). PX4 and ArduPilot differences live in io/modes.py and here, nowhere else.
+qball-gcs's own (a GCS's alone, a companion's beside an operator's GCS: see io/link.py). PX4 and
+ArduPilot differences live in io/modes.py and here, nowhere else.
 """
 
 from __future__ import annotations
@@ -33,7 +33,6 @@ MAV_CMD_REQUEST_MESSAGE = 512
 MAV_RESULT_ACCEPTED = 0
 MAV_RESULT_TEMPORARILY_REJECTED = 1
 MAV_RESULT_IN_PROGRESS = 5
-MAV_TYPE_ONBOARD_CONTROLLER = 18
 MAV_AUTOPILOT_INVALID = 8
 MAV_LANDED_STATE_ON_GROUND = 1
 AUTOPILOT_VERSION_ID = 148
@@ -118,8 +117,9 @@ class Vehicle:
     # --- connection ----------------------------------------------------------------------
 
     @classmethod
-    def connect(cls, link: Link, timeout_s: float = 10.0) -> Vehicle:
-        """Wait for an autopilot's heartbeat (and its AUTOPILOT_VERSION), then start."""
+    def connect(cls, link: Link, timeout_s: float = 10.0, *, companion: bool = False) -> Vehicle:
+        """Wait for an autopilot's heartbeat (and its AUTOPILOT_VERSION), then start; as a
+        companion of the vehicle's system from then on when `companion` (io/link.py)."""
         deadline = time.monotonic() + timeout_s
         heartbeat = None
         while time.monotonic() < deadline:
@@ -134,6 +134,8 @@ class Vehicle:
                 "is the vehicle (or qball-sitl) running and sending to this address?"
             )
         system_id, component_id = heartbeat.get_srcSystem(), heartbeat.get_srcComponent()
+        if companion:
+            link.become_companion(system_id)
         autopilot = Autopilot.from_heartbeat(heartbeat.autopilot)
         uid = _autopilot_uid(link, system_id, component_id, min(2.0, deadline - time.monotonic()))
         is_sitl = uid is not None and uid >> 16 == QBALL_SITL_UID_PREFIX
@@ -372,11 +374,7 @@ def _is_autopilot_heartbeat(message) -> bool:
 
 
 def _send_heartbeat(link: Link) -> None:
-    # ONBOARD_CONTROLLER, not GCS: PX4 counts only MAV_TYPE_GCS heartbeats as its ground-station
-    # link, so its data-link-loss failsafe (NAV_DLL_ACT) follows the operator's station, never
-    # qball-gcs; ArduCopter's FS_GCS counts any heartbeat of system SYSID_MYGCS (255, ours).
-    beat = link.mav.heartbeat_encode(MAV_TYPE_ONBOARD_CONTROLLER, MAV_AUTOPILOT_INVALID, 0, 0, 4)
-    link.send(beat)
+    link.send(link.mav.heartbeat_encode(link.heartbeat_type, MAV_AUTOPILOT_INVALID, 0, 0, 4))
 
 
 def _autopilot_uid(link: Link, system_id: int, component_id: int, timeout_s: float) -> int | None:

@@ -51,7 +51,7 @@ def _connect_args(vehicle_port: int, forward_port: int, log_dir) -> list[str]:
 
 
 def _ours(message) -> bool:
-    return (message.get_srcSystem(), message.get_srcComponent()) == (255, 191)
+    return (message.get_srcSystem(), message.get_srcComponent()) == (1, 191)  # a companion
 
 
 def test_mavproxy_on_a_forward_sees_both_and_takes_over(tmp_path):
@@ -67,7 +67,7 @@ def test_mavproxy_on_a_forward_sees_both_and_takes_over(tmp_path):
         ):
             mavproxy.send("set flushlogs 1")  # else its tlog loses what it buffered at exit
             mavproxy.expect(r"Detected vehicle 1:1 on link", timeout_s=30)
-            mavproxy.expect(r"Detected vehicle 255:191 on link", timeout_s=10)
+            mavproxy.expect(r"Detected vehicle 1:191 on link", timeout_s=10)
             leg, _ = gcs.wait_event("leg_started", timeout_s=90)  # the take-off, in GUIDED
             mavproxy.send("mode LOITER")  # the pilot takes it
             sitl.wait_event("mode", timeout_s=15, condition=lambda e: e["mode"] == "LOITER")
@@ -172,7 +172,7 @@ def test_routing_both_ways_and_the_estimate_as_named_values(tmp_path):
     assert names == {f"w{i}{sd}" for i in range(1, 5) for sd in ("", "_sd")}
     w = [m.value for m in values if m.name == "w2"]
     sd = [m.value for m in values if m.name == "w2_sd"]
-    assert len(w) >= 20  # seconds of flight at 10 Hz
+    assert len(w) >= 10  # a second or more of flight at 10 Hz (wall clock; the SITL runs 2.5x)
     assert max(abs(v) for v in w) < 0.1 and min(sd) > 0.0  # healthy, and uncertain
     stamps = [m.time_boot_ms for m in values if m.name == "w1"]
     assert stamps == sorted(stamps)  # on the vehicle's clock, in order
