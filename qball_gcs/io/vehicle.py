@@ -1,8 +1,9 @@
 """A connected vehicle: who it is, what it reports, and the commands a ground station sends.
 
 Runs a receiver thread that keeps the latest telemetry (through io/codec.py), the vehicle clock,
-heartbeat times (for link-loss detection) and command acknowledgements, and a 1 Hz ground-station
-heartbeat. PX4 and ArduPilot differences live in io/modes.py and here, nowhere else.
+heartbeat times (for link-loss detection) and command acknowledgements, and a 1 Hz heartbeat of
+qball-gcs's own (a GCS's alone, a companion's beside an operator's GCS: see io/link.py). PX4 and
+ArduPilot differences live in io/modes.py and here, nowhere else.
 """
 
 from __future__ import annotations
@@ -32,7 +33,6 @@ MAV_CMD_REQUEST_MESSAGE = 512
 MAV_RESULT_ACCEPTED = 0
 MAV_RESULT_TEMPORARILY_REJECTED = 1
 MAV_RESULT_IN_PROGRESS = 5
-MAV_TYPE_GCS = 6
 MAV_AUTOPILOT_INVALID = 8
 MAV_LANDED_STATE_ON_GROUND = 1
 AUTOPILOT_VERSION_ID = 148
@@ -117,12 +117,13 @@ class Vehicle:
     # --- connection ----------------------------------------------------------------------
 
     @classmethod
-    def connect(cls, link: Link, timeout_s: float = 10.0) -> Vehicle:
-        """Wait for an autopilot's heartbeat (and its AUTOPILOT_VERSION), then start."""
+    def connect(cls, link: Link, timeout_s: float = 10.0, *, companion: bool = False) -> Vehicle:
+        """Wait for an autopilot's heartbeat (and its AUTOPILOT_VERSION), then start; as a
+        companion of the vehicle's system from then on when `companion` (io/link.py)."""
         deadline = time.monotonic() + timeout_s
         heartbeat = None
         while time.monotonic() < deadline:
-            _send_gcs_heartbeat(link)  # udpout / tcp peers only answer once they hear us
+            _send_heartbeat(link)  # udpout / tcp peers only answer once they hear us
             message = link.recv(0.5)
             if _is_autopilot_heartbeat(message):
                 heartbeat = message
@@ -133,6 +134,8 @@ class Vehicle:
                 "is the vehicle (or qball-sitl) running and sending to this address?"
             )
         system_id, component_id = heartbeat.get_srcSystem(), heartbeat.get_srcComponent()
+        if companion:
+            link.become_companion(system_id)
         autopilot = Autopilot.from_heartbeat(heartbeat.autopilot)
         uid = _autopilot_uid(link, system_id, component_id, min(2.0, deadline - time.monotonic()))
         is_sitl = uid is not None and uid >> 16 == QBALL_SITL_UID_PREFIX
@@ -316,7 +319,8 @@ class Vehicle:
                 self._on_heartbeat(message)
             return
         if kind == "COMMAND_ACK":
-            self._acks[message.command] = message.result
+            if self._ack_is_ours(message):
+                self._acks[message.command] = message.result
             return
         if kind == "EXTENDED_SYS_STATE":
             self._landed_state = message.landed_state
@@ -335,6 +339,14 @@ class Vehicle:
         for listener in self._listeners:
             listener(sample)
 
+    def _ack_is_ours(self, message) -> bool:
+        """An acknowledgement of our command, not of one the operator's GCS sent through a
+        forward (MAVLink 2 acks name whom they answer; 0 is anyone, as in MAVLink 1)."""
+        me = self.link.mav
+        target_system = getattr(message, "target_system", 0)
+        target_component = getattr(message, "target_component", 0)
+        return target_system in (0, me.srcSystem) and target_component in (0, me.srcComponent)
+
     def _on_heartbeat(self, message) -> None:
         status = self._codec.decode(message)  # arming state: fault diagnosis reads it too
         if status is not None:
@@ -345,7 +357,7 @@ class Vehicle:
 
     def _heartbeat_loop(self) -> None:
         while self._running:
-            _send_gcs_heartbeat(self.link)
+            _send_heartbeat(self.link)
             for _ in range(10):
                 if not self._running:
                     return
@@ -361,8 +373,8 @@ def _is_autopilot_heartbeat(message) -> bool:
     )
 
 
-def _send_gcs_heartbeat(link: Link) -> None:
-    link.send(link.mav.heartbeat_encode(MAV_TYPE_GCS, MAV_AUTOPILOT_INVALID, 0, 0, 4))
+def _send_heartbeat(link: Link) -> None:
+    link.send(link.mav.heartbeat_encode(link.heartbeat_type, MAV_AUTOPILOT_INVALID, 0, 0, 4))
 
 
 def _autopilot_uid(link: Link, system_id: int, component_id: int, timeout_s: float) -> int | None:
