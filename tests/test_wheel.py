@@ -74,6 +74,7 @@ def test_plan_and_presets_from_an_empty_folder(installed):
     listing = json.loads(_run([str(bin_dir / "qball-gcs"), "presets", "--json"], cwd=empty,
                               env=env).stdout)  # fmt: skip
     assert "qball_x4" in listing["presets"] and "fig1a" in listing["missions"]
+    assert "square.plan" in listing["missions"]  # the QGC plan ships too
     version = _run([str(bin_dir / "qball-gcs"), "--version"], cwd=empty, env=env)
     assert version.stdout.strip() == "qball-gcs 0.1.0"
 

@@ -229,6 +229,7 @@ def _fly(args, mission, config, display: ProgressDisplay) -> int:
         stop_status.set()
         display.clear()
         if code == EXIT_OK:
+            mission = executor.mission  # a QGC plan's, resolved against the vehicle's home
             plot_path = _plot(executor, mission, config, args.plot, SCENARIOS[args.scenario],
                               events.history)
             print(summary(executor.legs, mission, plot_path, events.history))

@@ -29,8 +29,9 @@ def preset_names() -> list[str]:
 
 
 def mission_names() -> list[str]:
-    """Names of the bundled missions, sorted."""
-    return _names(_MISSIONS)
+    """Names of the bundled missions, sorted: TOML missions by name, QGC plans as FILE.plan."""
+    plans = [p.name for p in _folder(_MISSIONS).iterdir() if p.name.endswith(".plan")]
+    return sorted(_names(_MISSIONS) + plans)
 
 
 def campaign_names() -> list[str]:
@@ -50,7 +51,10 @@ def find_preset(name: str) -> Traversable | None:
 
 
 def find_mission(name: str) -> Traversable | None:
-    """The bundled mission called `name` (with or without `.toml`), or None."""
+    """The bundled mission called `name` (with or without `.toml`; a plan as `NAME.plan`)."""
+    if name.endswith(".plan"):
+        candidate = _folder(_MISSIONS) / name
+        return candidate if candidate.is_file() else None
     return _find(_MISSIONS, name)
 
 
@@ -61,6 +65,8 @@ def find_campaign(name: str) -> Traversable | None:
 
 def summary(resource: Traversable) -> str:
     """The first sentence of a bundled file's leading comment: what it is, in one line."""
+    if resource.name.endswith(".plan"):
+        return "A QGroundControl plan, flown relative to the vehicle's home."
     lines = []
     for line in resource.read_text(encoding="utf-8").splitlines():
         if not line.startswith("#"):

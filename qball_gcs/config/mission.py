@@ -5,6 +5,10 @@ relative to home (north_m, east_m from home; altitudes above home; the altitude 
 unless a leg sets its own). Home is the vehicle's HOME_POSITION, or the take-off point of a
 vehicle that sends none; the flight machine converts to the autopilot's local NED frame
 (qball_gcs/flight/targets.py).
+
+Instead of legs, a mission may name a QGroundControl plan (`plan = "square.plan"`, relative to the
+mission file), or be one (`--mission FILE.plan`): its items are checked on load and become legs
+once the vehicle's home is known (`resolve_plan`, config/qgc_plan.py).
 """
 
 from __future__ import annotations
@@ -13,15 +17,17 @@ from enum import StrEnum
 from importlib.resources.abc import Traversable
 from pathlib import Path
 
-from pydantic import BaseModel, ConfigDict, Field
+from pydantic import BaseModel, ConfigDict, Field, PrivateAttr, model_validator
 
 from qball_gcs.config.bundled import find_mission, mission_names
+from qball_gcs.config.qgc_plan import PlanError, QgcPlan, Route, read_plan, resolve_route
 from qball_gcs.config.vehicle import (
     ConfigError,
     VehicleConfig,
     load_vehicle_config,
     validate_file,
 )
+from qball_gcs.core.geodesy import GeodeticPoint
 from qball_gcs.core.params import PlanningLimits
 from qball_gcs.core.settling import PlanMode
 
@@ -98,7 +104,66 @@ class Mission(BaseModel):
     link_wait_s: float = Field(30.0, gt=0.0, description="how long to wait for a lost link [s]")
     limits: PlanningLimits = PlanningLimits()
     faults: FaultSettings = FaultSettings()
-    legs: list[Leg] = Field(min_length=1)
+    legs: list[Leg] = Field(default_factory=list)
+    plan: str | None = Field(None, description="a QGroundControl .plan file instead of legs")
+    _qgc: QgcPlan | None = PrivateAttr(None)  # the plan, read and checked on load
+
+    @model_validator(mode="after")
+    def _legs_or_plan(self) -> Mission:
+        if self.plan is None and not self.legs:
+            raise ValueError('a mission needs [[legs]] or a plan = "FILE.plan"')
+        if self.plan is not None and self.legs:
+            raise ValueError("give [[legs]] or a plan, not both")
+        return self
+
+    @property
+    def qgc_plan(self) -> QgcPlan | None:
+        """The QGroundControl plan this mission flies, still to be resolved against home."""
+        return self._qgc
+
+    def with_plan(self, plan: QgcPlan) -> Mission:
+        copy = self.model_copy()
+        copy._qgc = plan
+        return copy
+
+
+# A plan file alone carries no limits: it flies with these (the Qball-X4's Fig 1 pitch limit on
+# both tilt axes; climbs are bounded by the motors' saturation, as for every mission).
+PLAN_ONLY_LIMITS = PlanningLimits(theta_max_deg=10.0, phi_max_deg=10.0)
+
+
+def resolve_plan(mission: Mission, home: GeodeticPoint) -> tuple[Mission, Route]:
+    """A plan mission as legs relative to the vehicle's `home` (PlanError when it cannot be)."""
+    if mission.qgc_plan is None:
+        raise ValueError("resolve_plan: the mission flies no plan")
+    route = resolve_route(mission.qgc_plan, home)
+    legs = [
+        {"north_m": leg.north_m, "east_m": leg.east_m, "altitude_m": leg.altitude_m,
+         "yaw_deg": leg.yaw_deg or 0.0}
+        for leg in route.legs
+    ]  # fmt: skip
+    fields = {**mission.model_dump(), "altitude_m": route.takeoff_altitude_m, "plan": None}
+    try:  # a plan that only takes off and lands still hovers its settle time over home
+        resolved = Mission.model_validate({**fields, "legs": legs or [{"north_m": 0.0}]})
+    except ValueError as exc:  # an altitude above a mission's 100 m
+        raise PlanError(_first_error(exc)) from None
+    return resolved.with_plan(mission.qgc_plan), route
+
+
+def _first_error(exc: ValueError) -> str:
+    errors = getattr(exc, "errors", None)
+    if errors is None:
+        return str(exc)
+    first = errors()[0]
+    where = ".".join(str(part) for part in first["loc"])
+    return f"{where}: {first['msg']}"
+
+
+def _read_plan(path: Path | Traversable) -> QgcPlan:
+    try:
+        return read_plan(path)
+    except PlanError as exc:
+        raise ConfigError(str(exc)) from None
 
 
 def resolve_mission_path(name_or_path: str | Path) -> Path | Traversable:
@@ -115,9 +180,15 @@ def resolve_mission_path(name_or_path: str | Path) -> Path | Traversable:
 
 
 def load_mission(name_or_path: str | Path) -> tuple[Mission, VehicleConfig]:
-    """The validated mission and the vehicle preset it names."""
+    """The validated mission and the vehicle preset it names; a .plan file is a mission with
+    the default settings and PLAN_ONLY_LIMITS."""
     path = resolve_mission_path(name_or_path)
+    if path.name.endswith(".plan"):
+        mission = Mission(name=Path(path.name).stem, plan=path.name, limits=PLAN_ONLY_LIMITS)
+        return mission.with_plan(_read_plan(path)), load_vehicle_config(mission.vehicle)
     mission = validate_file(path, Mission)
+    if mission.plan is not None:
+        mission = mission.with_plan(_read_plan(path.parent / mission.plan))
     vehicle_ref = Path(mission.vehicle)
     # A vehicle file named relative to the mission file; bundled missions name bundled presets.
     relative = isinstance(path, Path) and not vehicle_ref.is_absolute()

@@ -11,7 +11,8 @@ from __future__ import annotations
 import math
 import time
 
-from qball_gcs.config.mission import Mission
+from qball_gcs.config.mission import Mission, resolve_plan
+from qball_gcs.config.qgc_plan import PlanError
 from qball_gcs.config.vehicle import VehicleConfig
 from qball_gcs.core import frames
 from qball_gcs.core.telemetry import PositionSample
@@ -27,6 +28,7 @@ POLL_S = 0.02  # wall seconds between ticks
 POSITION_WAIT_S = 10.0
 WAITING_EVERY_S = 10.0  # a `waiting` event when the reason changes, and this often meanwhile
 ARM_RETRY_MIN_S = 30.0  # a refused arm is retried at least this long after the vehicle is ready
+HOME_GEODETIC_WAIT_S = 10.0  # a plan mission waits this long for HOME_POSITION's lat / lon
 
 
 class MissionRefused(Exception):
@@ -87,11 +89,14 @@ class FlightExecutor:
         self.streamer = streamer or SetpointStreamer(
             vehicle, self.params, mission.setpoint, mission.stream_rate_hz
         )
-        ardupilot = vehicle.identity.autopilot is Autopilot.ARDUPILOT
-        self.machine = fm.FlightMachine(
-            mission, self.params, ardupilot=ardupilot, diagnosis=faults is not None
-        )
+        self.machine = self._machine(mission)
         vehicle.add_listener(self.record.listen)
+
+    def _machine(self, mission: Mission) -> fm.FlightMachine:
+        ardupilot = self.vehicle.identity.autopilot is Autopilot.ARDUPILOT
+        return fm.FlightMachine(
+            mission, self.params, ardupilot=ardupilot, diagnosis=self.faults is not None
+        )
 
     @property
     def legs(self) -> list[fm.LegReport]:
@@ -105,6 +110,8 @@ class FlightExecutor:
         vehicle.request_home()
         vehicle.wait_for(lambda: vehicle.position() is not None, POSITION_WAIT_S,
                          "LOCAL_POSITION_NED")  # fmt: skip
+        if self.mission.qgc_plan is not None:
+            self._resolve_plan()
         try:
             self._perform(self.machine.start(self._tick()))
             while not self.machine.finished:
@@ -116,6 +123,44 @@ class FlightExecutor:
         finally:
             self.streamer.stop()
         return self.legs
+
+    def _resolve_plan(self) -> None:
+        """A QGC plan's legs from the vehicle's home (its latitude, longitude, AMSL altitude),
+        before anything is armed; the plan's own home is only checked against it."""
+        home = self._home_geodetic()
+        plan = self.mission.qgc_plan
+        for warning in plan.warnings:
+            self.events.emit("warning", message=warning)
+        try:
+            self.mission, route = resolve_plan(self.mission, home)
+        except PlanError as exc:
+            raise MissionRefused(f"{plan.source}: {exc}") from None
+        self.machine = self._machine(self.mission)
+        self.events.emit(
+            "plan", file=plan.source, home=[home.lat_deg, home.lon_deg, home.alt_amsl_m],
+            plan_home_offset_m=route.plan_home_offset_m,
+            takeoff_altitude_m=route.takeoff_altitude_m,
+            legs=[{"item": leg.label, "north_m": leg.north_m, "east_m": leg.east_m,
+                   "altitude_m": leg.altitude_m} for leg in route.legs],
+        )  # fmt: skip
+
+    def _home_geodetic(self):
+        get = getattr(self.vehicle, "home_geodetic", None)
+        if get is None:
+            raise MissionRefused(
+                "a QGC plan needs the vehicle's home as latitude, longitude and altitude "
+                "(HOME_POSITION), which this backend does not give: fly it with pymavlink"
+            )
+        deadline = time.monotonic() + HOME_GEODETIC_WAIT_S
+        while get() is None:
+            if time.monotonic() > deadline:
+                raise MissionRefused(
+                    f"no HOME_POSITION with a latitude and longitude within "
+                    f"{HOME_GEODETIC_WAIT_S:g} s: a QGC plan needs the vehicle's geodetic home"
+                )
+            self.vehicle.request_home()
+            time.sleep(0.5)
+        return get()
 
     def _report_waiting(self, verdict) -> None:
         """Why the vehicle is not ready (or that it is now): once per reason, then now and then."""

@@ -13,6 +13,7 @@ import threading
 import time
 from dataclasses import dataclass
 
+from qball_gcs.core.geodesy import GeodeticPoint
 from qball_gcs.core.telemetry import (
     PositionSample,
     VehicleStatusSample,
@@ -103,6 +104,7 @@ class Vehicle:
         self._armed = False
         self._landed_state = 0
         self._home_ned: tuple[float, float, float] | None = None
+        self._home_geodetic: GeodeticPoint | None = None
         self.home_updates = 0  # HOME_POSITION messages seen: a new one may move home
         self.readiness = Readiness(expect_estimator=not identity.is_qball_sitl)
         self._listeners = []
@@ -277,6 +279,11 @@ class Vehicle:
         """HOME_POSITION's local x, y, z [m, NED], the newest the vehicle sent, or None."""
         return self._home_ned
 
+    def home_geodetic(self) -> GeodeticPoint | None:
+        """HOME_POSITION's latitude, longitude and AMSL altitude, or None (none sent yet, or
+        a vehicle without a global position, which sends 0, 0)."""
+        return self._home_geodetic
+
     def request_home(self) -> None:
         """Ask for HOME_POSITION once (autopilots send it on request; PX4 streams it too)."""
         self.link.send(
@@ -325,6 +332,7 @@ class Vehicle:
             self.readiness.observe(message)
         if kind == "HOME_POSITION":
             self._home_ned = (float(message.x), float(message.y), float(message.z))
+            self._home_geodetic = _geodetic(message)
             self.home_updates += 1
             return
         sample = self._codec.decode(message)
@@ -359,6 +367,13 @@ def _is_autopilot_heartbeat(message) -> bool:
         and is_vehicle_heartbeat(message)
         and Autopilot.from_heartbeat(message.autopilot) is not None
     )
+
+
+def _geodetic(home_position) -> GeodeticPoint | None:
+    lat, lon = home_position.latitude, home_position.longitude
+    if lat == 0 and lon == 0:
+        return None
+    return GeodeticPoint(lat * 1e-7, lon * 1e-7, home_position.altitude * 1e-3)
 
 
 def _send_gcs_heartbeat(link: Link) -> None:

@@ -369,3 +369,36 @@ def test_demo_refuses_an_unwritable_plot_before_flying(tmp_path):
     result = run_gcs(["demo", "--plot", str(blocker / "sub" / "x.png")], timeout_s=30)
     assert_one_line(result, 2, "--plot")
     assert "connected" not in result.stderr
+
+
+# --- a QGroundControl plan ------------------------------------------------------------------
+
+
+def test_qgc_plan_flies_on_qball_sitl(tmp_path):
+    """The shipped square.plan: resolved against qball-sitl's HOME_POSITION (latitude,
+    longitude, AMSL altitude), flown leg by leg; where the vehicle says it is at each arrival
+    (GLOBAL_POSITION_INT in the session tlog) is the plan's waypoint."""
+    args = ["--mission", "square.plan"]
+    code, stderr, gcs = fly(tmp_path, gcs_args=args, speedup=4.0)
+    assert code == 0, stderr
+    assert "Traceback" not in stderr
+    (warning,) = gcs.named("warning")
+    assert "item 2 (DO_CHANGE_SPEED) skipped" in warning["message"]
+    (plan,) = gcs.named("plan")
+    assert plan["plan_home_offset_m"] < 0.01
+    items = [leg["item"] for leg in plan["legs"]]
+    assert items == [f"item {n} (NAV_WAYPOINT)" for n in (3, 4, 5, 6)]
+    done = gcs.named("leg_done")
+    assert len(done) == 4 and all(leg["error_m"] <= 0.05 for leg in done), done
+    assert gcs.events[-1]["event"] == "mission_complete"
+    from qball_gcs.config.bundled import find_mission
+
+    items = json.loads(find_mission("square.plan").read_text())["mission"]["items"]
+    waypoints = [item["params"][4:6] for item in items if item["command"] == 16]
+    (tlog,) = tmp_path.glob("*.tlog")
+    fixes = [m for m in read_tlog(tlog) if m.get_type() == "GLOBAL_POSITION_INT"]
+    for leg, (lat, lon) in zip(done, waypoints, strict=True):
+        fix = min(fixes, key=lambda m: abs(m.time_boot_ms / 1000 - leg["t_vehicle_s"]))
+        north_m = (fix.lat * 1e-7 - lat) * math.pi / 180 * 6.37e6
+        east_m = (fix.lon * 1e-7 - lon) * math.pi / 180 * 6.37e6 * math.cos(math.radians(lat))
+        assert math.hypot(north_m, east_m) < 0.05, (leg, fix)
