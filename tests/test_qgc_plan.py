@@ -168,8 +168,9 @@ def test_an_altitude_above_the_missions_ceiling_is_refused(tmp_path):
 
 
 def test_a_toml_mission_can_fly_a_plan_with_its_own_limits(tmp_path):
-    (tmp_path / "route.plan").write_text(json.dumps(plan(item(22, alt=0.5),
-                                                         item(16, lat_lon=at(1, 0), alt=0.5))))
+    (tmp_path / "route.plan").write_text(
+        json.dumps(plan(item(22, alt=0.5), item(16, lat_lon=at(1, 0), alt=0.5)))
+    )
     (tmp_path / "m.toml").write_text('plan = "route.plan"\n[limits]\ntheta_max_deg = 5.0\n')
     mission, _ = load_mission(tmp_path / "m.toml")
     resolved, _ = resolve_plan(mission, HOME)
