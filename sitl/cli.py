@@ -26,6 +26,7 @@ from sitl.vehicle.link import (
     parse_link_url,
 )
 from sitl.vehicle.modes import Style
+from sitl.vehicle.params import ParamError
 from sitl.vehicle.server import SitlOptions, SitlServer
 
 DEFAULT_OUTS = ("udpout:127.0.0.1:14550", "udpout:127.0.0.1:14540")
@@ -81,6 +82,11 @@ def build_parser() -> argparse.ArgumentParser:
         "--signing-key", metavar="HEX|FILE",
         help="require MAVLink 2 signing with this key (64 hex digits, or a file; default: none)",
     )  # fmt: skip
+    parser.add_argument(
+        "--param", action="append", default=[], type=_param_pair, metavar="NAME=VALUE",
+        help="set a vehicle parameter at start, as a GCS's PARAM_SET would (e.g. FS_GCS_ENABLE=1); "
+        "repeatable",
+    )  # fmt: skip
     parser.add_argument("--json-events", action="store_true", help="JSON lines on stdout")
     plant_options.add_arguments(parser)
     return parser
@@ -95,6 +101,17 @@ def _ned_triple(text: str) -> tuple[float, float, float]:
     if len(values) != 3 or not all(abs(v) <= 1000.0 for v in values):
         raise argparse.ArgumentTypeError(f"{text!r}: expected N,E,D in metres, e.g. 1.0,-2.0,1.5")
     return values
+
+
+def _param_pair(text: str) -> tuple[str, float]:
+    name, sep, value = text.partition("=")
+    try:
+        number = float(value)
+    except ValueError:
+        number = None
+    if not sep or not name.strip() or number is None:
+        raise argparse.ArgumentTypeError(f"{text!r}: expected NAME=VALUE, e.g. FS_GCS_ENABLE=1")
+    return name.strip().upper(), number
 
 
 def _check(args) -> None:
@@ -146,8 +163,14 @@ def make_server(args, events: EventLog) -> SitlServer:
     options = SitlOptions(
         Style(args.style), args.speedup, args.physics_hz, args.sysid,
         estimator_ready_s=args.estimator_delay, home_ned_m=args.home_ned,
+        params=tuple(args.param),
     )  # fmt: skip
-    return SitlServer(sim, vehicle, links, options, events, faults)
+    try:
+        return SitlServer(sim, vehicle, links, options, events, faults)
+    except ParamError as exc:
+        for link in links:
+            link.close()
+        raise UsageError(f"--param: {exc}") from None
 
 
 def _describe(server: SitlServer) -> list[dict]:

@@ -14,6 +14,7 @@ from dataclasses import dataclass
 from qball_gcs.core.params import VehicleParams
 from qball_gcs.shared.events import EventLog
 from sitl.vehicle.fault_injection import FaultInjector
+from sitl.vehicle.gcs_failsafe import GcsFailsafe, GcsLink
 from sitl.vehicle.geo import amsl_m
 from sitl.vehicle.mavconst import (
     ACCEPTED,
@@ -36,6 +37,7 @@ from sitl.vehicle.mavconst import (
 )
 from sitl.vehicle.modes import FlightMode, Style, decode_set_mode_command, mode_name, supports
 from sitl.vehicle.params import ParamTable
+from sitl.vehicle.rtl import ReturnToLaunch, RtlPhase
 from sitl.vehicle.setpoints import AttitudeTarget, PositionTarget
 
 FORCE_MAGIC = 21196  # param2 of COMPONENT_ARM_DISARM that forces it
@@ -90,6 +92,8 @@ class SimulatedAutopilot:
         self._landed_since_s: float | None = None
         self.faults = FaultInjector(sim, params, events, self.say)
         self._takeoff_alt_m: float | None = None  # from a PX4 NAV_TAKEOFF, for TAKEOFF mode
+        self.gcs_failsafe = GcsFailsafe(params)  # ArduCopter's (its parameters: that style only)
+        self._rtl: ReturnToLaunch | None = None
 
     # ----- queries -------------------------------------------------------------------------
     @property
@@ -112,14 +116,23 @@ class SimulatedAutopilot:
     def landed_state(self) -> int:
         if not self._armed or self.sim.landed:
             return LANDED_ON_GROUND
-        if self.mode is FlightMode.LAND:
+        if self.mode is FlightMode.LAND or self._rtl_landing:
             return LANDED_LANDING
         if self._takeoff_down_m is not None:
             return LANDED_TAKEOFF
         return LANDED_IN_AIR
 
+    @property
+    def _rtl_landing(self) -> bool:
+        rtl = self._rtl if self.mode is FlightMode.RTL else None
+        return rtl is not None and rtl.phase is RtlPhase.LAND
+
     def say(self, severity: int, text: str) -> None:
         self.statustexts.append((severity, text[:50]))
+
+    def heard_from_gcs(self, system_id: int) -> None:
+        """A HEARTBEAT (or MANUAL_CONTROL) from a ground station or companion: its system id."""
+        self.gcs_failsafe.heard(system_id, self.t_s)
 
     # ----- commands --------------------------------------------------------------------------
     def command(self, command_id: int, p: tuple[float, ...]) -> int:
@@ -276,7 +289,17 @@ class SimulatedAutopilot:
 
     def _engage(self, mode: FlightMode) -> None:
         """Give the simulation what `mode` means, now that we are armed (or just switched)."""
-        if mode is FlightMode.LAND:
+        self._rtl = None
+        if mode is FlightMode.RTL:
+            self._takeoff_down_m = None
+            if self.sim.landed:
+                self.sim.command_hold()
+            else:
+                self._rtl = ReturnToLaunch(
+                    self.params, self.readings.position_ned_m, self.home_ned_m, self.t_s
+                )
+                self._rtl_tick(self.t_s)
+        elif mode is FlightMode.LAND:
             self._takeoff_down_m = None
             if self.sim.landed:
                 self.sim.command_hold()
@@ -318,10 +341,14 @@ class SimulatedAutopilot:
             self.home_ned_m, self.home_set = readings.position_ned_m, True
         t_s = self.t_s
         self.faults.report_scheduled()
+        self._gcs_failsafe_tick(t_s)
         if self._armed and not self.sim.armed:
-            self._set_armed(False, "landed" if self.mode is FlightMode.LAND else "simulation")
+            landing = self.mode is FlightMode.LAND or self._rtl_landing
+            self._set_armed(False, "landed" if landing else "simulation")
         if not self._armed:
             return
+        if self.mode is FlightMode.RTL and self._rtl is not None:
+            self._rtl_tick(t_s)
         self._track_takeoff(readings)
         if self.mode is FlightMode.OFFBOARD and self._takeoff_down_m is None:
             self._offboard_tick(t_s, dt_s)
@@ -368,6 +395,41 @@ class SimulatedAutopilot:
         self.say(SEVERITY_CRITICAL, text)
         self.events.emit_at("failsafe", self.t_s, reason=reason, action=mode_name(self.style, mode))
         self._set_mode(mode)
+
+    def _gcs_failsafe_tick(self, t_s: float) -> None:
+        """ArduCopter's failsafe_gcs_on_event / _off_event: say so, then the FS_GCS_ENABLE
+        action (disarm instead when landed; nothing when disarmed). The mode stays after."""
+        change = self.gcs_failsafe.check(t_s)
+        if change is GcsLink.RESTORED:
+            self.say(SEVERITY_WARNING, "GCS Failsafe Cleared")
+            self.events.emit_at("failsafe_cleared", t_s, reason="gcs")
+            return
+        if change is not GcsLink.LOST:
+            return
+        action = self.gcs_failsafe.action
+        if not self._armed:
+            self.say(SEVERITY_WARNING, "GCS Failsafe")
+            action = None
+        elif self.sim.landed and self._takeoff_down_m is None:
+            self.say(SEVERITY_WARNING, "GCS Failsafe - Disarming")
+            self.sim.disarm()
+            self._set_armed(False, "gcs_failsafe")
+            action = "DISARM"
+        else:
+            self.say(SEVERITY_WARNING, "GCS Failsafe")
+            mode = {"RTL": FlightMode.RTL, "LAND": FlightMode.LAND, "BRAKE": FlightMode.HOLD}
+            self._failsafe_hold_since_s = None
+            self._set_mode(mode[action])
+        self.events.emit_at("failsafe", t_s, reason="gcs", action=action or "none")
+
+    def _rtl_tick(self, t_s: float) -> None:
+        point, changed = self._rtl.step(t_s, self.readings.position_ned_m)
+        if not changed:
+            return
+        if point is None:
+            self.sim.command_land()
+        else:
+            self.sim.command_position(point, None, None, self.readings.attitude_rpy_rad[2])
 
     def _failsafe_land_tick(self, t_s: float) -> None:
         since = self._failsafe_hold_since_s

@@ -25,6 +25,8 @@ CMD_SET_MESSAGE_INTERVAL, CMD_GET_MESSAGE_INTERVAL = 511, 510
 CMD_REQUEST_MESSAGE, CMD_REQUEST_AUTOPILOT_CAPABILITIES = 512, 520
 MAX_INTERVAL_US = 2**31 - 1  # MESSAGE_INTERVAL.interval_us is an int32
 _IGNORED = frozenset({"HEARTBEAT", "REQUEST_DATA_STREAM", "MANUAL_CONTROL", "RADIO_STATUS"})
+# What ArduPilot counts as the ground station being there (GCS_Common: sysid_mygcs_seen).
+_GCS_PRESENCE = frozenset({"HEARTBEAT", "MANUAL_CONTROL", "RC_CHANNELS_OVERRIDE"})
 
 
 class Endpoint:
@@ -107,6 +109,8 @@ class Endpoint:
 
     def _dispatch(self, message, link: UdpLink) -> None:
         kind = message.get_type()
+        if kind in _GCS_PRESENCE:
+            self.autopilot.heard_from_gcs(message.get_srcSystem())
         if kind in _IGNORED or not self._for_us(message):
             return
         handler = self._handlers.get(kind)

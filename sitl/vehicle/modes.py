@@ -31,6 +31,7 @@ class FlightMode(enum.Enum):
     TAKEOFF = "takeoff"  # PX4 AUTO.TAKEOFF (ArduCopter takes off inside GUIDED)
     OFFBOARD = "offboard"  # PX4 OFFBOARD, ArduCopter GUIDED: external setpoints
     LAND = "land"  # PX4 AUTO.LAND, ArduCopter LAND
+    RTL = "rtl"  # ArduCopter RTL (climb to RTL_ALT, fly home, land); PX4 style has none here
 
 
 # PX4 (px4_custom_mode.h): main modes and AUTO sub modes.
@@ -53,6 +54,7 @@ _COPTER_NUMBERS: dict[FlightMode, int] = {
     FlightMode.HOLD: 17,  # BRAKE
     FlightMode.OFFBOARD: 4,  # GUIDED
     FlightMode.LAND: 9,  # LAND
+    FlightMode.RTL: 6,  # RTL
 }
 _COPTER_ALIASES = {16: FlightMode.POSITION, 2: FlightMode.POSITION}  # POSHOLD, ALT_HOLD
 
@@ -88,6 +90,7 @@ def mode_name(style: Style, mode: FlightMode) -> str:
         FlightMode.HOLD: "BRAKE",
         FlightMode.OFFBOARD: "GUIDED",
         FlightMode.LAND: "LAND",
+        FlightMode.RTL: "RTL",
     }
     return (px4 if style is Style.PX4 else copter)[mode]
 

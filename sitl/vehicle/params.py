@@ -57,6 +57,14 @@ _ARDUPILOT = (
     _i("DISARM_DELAY", 10, 0, 127, "disarm if armed and on the ground for [s]"),
     _f("PILOT_SPEED_UP", 250.0, 50.0, 500.0, "climb rate at thrust 1 in climb-rate mode [cm/s]"),
     _i("SYSID_THISMAV", 1, 1, 255, "MAVLink system id (read only)"),
+    # GCS failsafe (ArduCopter events.cpp): no heartbeat from SYSID_MYGCS for FS_GCS_TIMEOUT.
+    _i("FS_GCS_ENABLE", 0, 0, 7, "GCS failsafe: 0 off, 1/2/3/6 RTL, 4/5 Land, 7 Brake"),
+    _f("FS_GCS_TIMEOUT", 5.0, 2.0, 120.0, "GCS heartbeat loss before the GCS failsafe [s]"),
+    _i("SYSID_MYGCS", 255, 1, 255, "the GCS's system id: its heartbeats (any component) count"),
+    # RTL (ArduCopter mode_rtl.cpp): climb to RTL_ALT (less near home: the cone), home, land.
+    _i("RTL_ALT", 1500, 30, 300000, "RTL return altitude above home, at least [cm]"),
+    _f("RTL_CONE_SLOPE", 3.0, 0.0, 10.0, "RTL climbs at most slope x distance home (0: off)"),
+    _i("RTL_LOIT_TIME", 5000, 0, 60000, "RTL hover over home before descending [ms]"),
 )
 
 READ_ONLY = frozenset({"SIM_SPEEDUP", "MAV_SYS_ID", "SYSID_THISMAV"})

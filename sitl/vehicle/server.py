@@ -36,6 +36,7 @@ class SitlOptions:
     system_id: int = 1
     estimator_ready_s: float = 0.0  # position estimate valid (arming allowed) from then [s]
     home_ned_m: tuple[float, float, float] = (0.0, 0.0, 0.0)  # the local origin is not home
+    params: tuple[tuple[str, float], ...] = ()  # (name, value) set at start, as by PARAM_SET
 
 
 class SitlServer:
@@ -57,6 +58,8 @@ class SitlServer:
         self.events = events or EventLog(quiet=True)
         self.params = ParamTable(options.style)
         self.params.set("SIM_SPEEDUP", options.speedup, force=True)
+        for name, value in options.params:  # ParamError for a name or value it does not take
+            self.params.set(name, value)
         if faults is not None:
             sim.schedule_faults(faults)
         self.autopilot = SimulatedAutopilot(
