@@ -14,10 +14,11 @@ import math
 from collections.abc import Iterable
 from dataclasses import dataclass, field
 
-from qball_gcs.config.mission import Mission
+from qball_gcs.config.mission import Mission, resolve_plan
 from qball_gcs.config.vehicle import VehicleConfig
 from qball_gcs.core.fault import fault_event
 from qball_gcs.core.fdd.pipeline import FaultPipeline
+from qball_gcs.core.geodesy import GeodeticPoint
 from qball_gcs.core.reference import Trajectory
 from qball_gcs.core.telemetry import AttitudeSample, VehicleStatusSample
 from qball_gcs.flight import machine as fm
@@ -28,6 +29,7 @@ from sitl.plant.options import onboard_vehicle
 from sitl.plant.sensors import SensorNoise, SensorReadings
 from sitl.plant.simulation import Simulation
 from sitl.vehicle import telemetry
+from sitl.vehicle.geo import ORIGIN_ALT_M, ORIGIN_LAT_DEG, ORIGIN_LON_DEG
 
 TICK_S = 0.02  # the executor's poll period, vehicle time
 # The stream rates `connect` asks qball-sitl for (io/vehicle.py) [Hz of vehicle time]
@@ -36,6 +38,8 @@ STREAM_HZ = {
 }  # fmt: skip
 _STATUS_HZ = 1.0
 _LIMIT_S = 3600.0  # a flight that has not finished in an hour of vehicle time is stuck
+# Where the lockstep vehicle stands and has its home: qball-sitl's geodetic origin.
+HOME = GeodeticPoint(ORIGIN_LAT_DEG, ORIGIN_LON_DEG, ORIGIN_ALT_M)
 
 
 @dataclass
@@ -179,7 +183,11 @@ def fly_mission(
     and diagnoses with, `plant` what is simulated (the same unless given: a model mismatch;
     its `[plant]` table, if any, picks the physics and the wind, as for qball-sitl).
     `pipeline` is the fault pipeline to diagnose with (default: a new one for `config`), given
-    by a caller that reads it afterwards (its estimates, its monitor)."""
+    by a caller that reads it afterwards (its estimates, its monitor). A QGroundControl plan
+    mission is resolved against the vehicle's home (HOME), as `connect` does with HOME_POSITION
+    (config.qgc_plan.PlanError when it cannot be)."""
+    if mission.plan is not None and mission.qgc_plan is not None:
+        mission, _ = resolve_plan(mission, HOME)
     plant = plant or config
     onboard = onboard_vehicle(plant.vehicle, plant.plant)  # a [plant] table: its own physics
     sim = Simulation(onboard, seed=seed, noise=noise, plant=plant.plant)

@@ -8,17 +8,16 @@ import math
 import pytest
 
 from qball_gcs.config.mission import load_mission, resolve_plan
-from qball_gcs.core.geodesy import GeodeticPoint
 from qball_gcs.flight.machine import Outcome
 from sitl import fly_mission
-from sitl.vehicle.geo import ORIGIN_ALT_M, ORIGIN_LAT_DEG, ORIGIN_LON_DEG, geodetic_e7_mm
+from sitl.flight import HOME
+from sitl.vehicle.geo import geodetic_e7_mm
 
 
 def test_square_plan_flies_to_its_waypoints():
     mission, config = load_mission("square.plan")
-    home = GeodeticPoint(ORIGIN_LAT_DEG, ORIGIN_LON_DEG, ORIGIN_ALT_M)  # the lockstep home
-    resolved, route = resolve_plan(mission, home)
-    result = fly_mission(resolved, config, seed=2)
+    result = fly_mission(mission, config, seed=2)  # resolved against the lockstep home
+    _, route = resolve_plan(mission, HOME)
     assert result.outcome is Outcome.COMPLETE, result.reason
     assert len(result.legs) == 4
     for leg in result.legs:
