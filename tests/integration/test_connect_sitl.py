@@ -402,3 +402,13 @@ def test_qgc_plan_flies_on_qball_sitl(tmp_path):
         north_m = (fix.lat * 1e-7 - lat) * math.pi / 180 * 6.37e6
         east_m = (fix.lon * 1e-7 - lon) * math.pi / 180 * 6.37e6 * math.cos(math.radians(lat))
         assert math.hypot(north_m, east_m) < 0.05, (leg, fix)
+
+
+def test_qgc_plan_for_another_field_is_refused_before_arming(tmp_path):
+    # The vehicle's home is 200 m north of the plan's plannedHomePosition (qball-sitl's origin).
+    sitl_args = ["--home-ned", "200,0,0"]
+    gcs_args = ["--mission", "square.plan", "--no-log"]
+    code, stderr, gcs = fly(tmp_path, sitl_args=sitl_args, gcs_args=gcs_args)
+    assert_one_line(subprocess.CompletedProcess([], code, "", stderr), 3, "refused",
+                    "200 m from the vehicle's home", "another field")  # fmt: skip
+    assert "armed" not in [e["event"] for e in gcs.events]
