@@ -24,6 +24,9 @@ from integration.sitl_runner import SitlProcess, sitl_process
         (["--speedup", "0"], "--speedup"),
         (["--config", "no_such_preset"], "no_such_preset"),
         (["--signing-key", "not-a-key"], "signing key"),
+        (["--param", "FS_GCS_ENABLE"], "NAME=VALUE"),
+        (["--param", "FS_GCS_ENABLE=1"], "unknown parameter FS_GCS_ENABLE"),  # PX4 style
+        (["--style", "ardupilot", "--param", "FS_GCS_ENABLE=9"], "outside [0, 7]"),
     ],
 )
 def test_user_errors_are_one_line(args, message):
