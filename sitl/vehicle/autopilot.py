@@ -14,7 +14,8 @@ from dataclasses import dataclass
 from qball_gcs.core.params import VehicleParams
 from qball_gcs.shared.events import EventLog
 from sitl.vehicle.fault_injection import FaultInjector
-from sitl.vehicle.gcs_failsafe import GcsFailsafe, GcsLink
+from sitl.vehicle.gcs_failsafe import DISARM, NONE, GcsFailsafe, GcsLink
+from sitl.vehicle.gcs_failsafe import response as gcs_response
 from sitl.vehicle.geo import amsl_m
 from sitl.vehicle.mavconst import (
     ACCEPTED,
@@ -43,6 +44,7 @@ from sitl.vehicle.setpoints import AttitudeTarget, PositionTarget
 FORCE_MAGIC = 21196  # param2 of COMPONENT_ARM_DISARM that forces it
 TAKEOFF_REACHED_M = 0.1
 PREARM_LAG_S = 1.5  # PX4 SIH: arming accepted about 1.5 s after the estimator flags turn good
+_FAILSAFE_MODES = {"RTL": FlightMode.RTL, "LAND": FlightMode.LAND, "BRAKE": FlightMode.HOLD}
 
 
 @dataclass(frozen=True)
@@ -406,21 +408,20 @@ class SimulatedAutopilot:
             return
         if change is not GcsLink.LOST:
             return
-        action = self.gcs_failsafe.action
-        if not self._armed:
-            self.say(SEVERITY_WARNING, "GCS Failsafe")
-            action = None
-        elif self.sim.landed and self._takeoff_down_m is None:
-            self.say(SEVERITY_WARNING, "GCS Failsafe - Disarming")
+        text, action = gcs_response(
+            self.gcs_failsafe.action, int(self.params.get("FS_OPTIONS")), armed=self._armed,
+            landed=self.sim.landed and self._takeoff_down_m is None,
+            landing=self.mode is FlightMode.LAND or self._rtl_landing,
+            pilot_mode=self.mode in (FlightMode.MANUAL, FlightMode.POSITION, FlightMode.HOLD),
+        )  # fmt: skip
+        self.say(SEVERITY_WARNING, text)
+        if action == DISARM:
             self.sim.disarm()
             self._set_armed(False, "gcs_failsafe")
-            action = "DISARM"
-        else:
-            self.say(SEVERITY_WARNING, "GCS Failsafe")
-            mode = {"RTL": FlightMode.RTL, "LAND": FlightMode.LAND, "BRAKE": FlightMode.HOLD}
+        elif action != NONE:
             self._failsafe_hold_since_s = None
-            self._set_mode(mode[action])
-        self.events.emit_at("failsafe", t_s, reason="gcs", action=action or "none")
+            self._set_mode(_FAILSAFE_MODES[action])
+        self.events.emit_at("failsafe", t_s, reason="gcs", action=action)
 
     def _rtl_tick(self, t_s: float) -> None:
         point, changed = self._rtl.step(t_s, self.readings.position_ned_m)

@@ -22,6 +22,26 @@ class GcsLink(enum.Enum):
 # FS_GCS_ENABLE -> what the vehicle does. qball-sitl has no SmartRTL and no AUTO missions: the
 # fallback ArduCopter itself takes (RTL or LAND) stands in, as its parameter table documents.
 ACTIONS = {1: "RTL", 2: "RTL", 3: "RTL", 4: "LAND", 5: "LAND", 6: "RTL", 7: "BRAKE"}
+CONTINUE_IF_LANDING = 8  # FS_OPTIONS bit 3
+CONTINUE_IF_PILOT_CONTROL = 16  # FS_OPTIONS bit 4 (ArduCopter's default)
+NONE, DISARM = "none", "DISARM"
+
+
+def response(
+    action: str, options: int, *, armed: bool, landed: bool, landing: bool, pilot_mode: bool
+) -> tuple[str, str]:
+    """(STATUSTEXT, what to do: NONE, DISARM or the action's mode) on losing the GCS, in the
+    order of ArduCopter's failsafe_gcs_on_event (its battery and AUTO cases have no
+    counterpart here)."""
+    if not armed:
+        return "GCS Failsafe", NONE
+    if landed:
+        return "GCS Failsafe - Disarming", DISARM
+    if landing and options & CONTINUE_IF_LANDING:
+        return "GCS Failsafe - Continuing Landing", "LAND"
+    if pilot_mode and options & CONTINUE_IF_PILOT_CONTROL:
+        return "GCS Failsafe - Continuing Pilot Control", NONE
+    return "GCS Failsafe", action
 
 
 class GcsFailsafe:

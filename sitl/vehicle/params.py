@@ -61,6 +61,7 @@ _ARDUPILOT = (
     _i("FS_GCS_ENABLE", 0, 0, 7, "GCS failsafe: 0 off, 1/2/3/6 RTL, 4/5 Land, 7 Brake"),
     _f("FS_GCS_TIMEOUT", 5.0, 2.0, 120.0, "GCS heartbeat loss before the GCS failsafe [s]"),
     _i("SYSID_MYGCS", 255, 1, 255, "the GCS's system id: its heartbeats (any component) count"),
+    _i("FS_OPTIONS", 16, 0, 63, "8: continue landing, 16: continue in STABILIZE / LOITER"),
     # RTL (ArduCopter mode_rtl.cpp): climb to RTL_ALT (less near home: the cone), home, land.
     _i("RTL_ALT", 1500, 30, 300000, "RTL return altitude above home, at least [cm]"),
     _f("RTL_CONE_SLOPE", 3.0, 0.0, 10.0, "RTL climbs at most slope x distance home (0: off)"),

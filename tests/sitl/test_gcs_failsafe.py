@@ -10,7 +10,7 @@ import pytest
 from qball_gcs.shared.events import EventLog
 from sitl.plant.simulation import Simulation
 from sitl.vehicle.autopilot import Readings, SimulatedAutopilot
-from sitl.vehicle.gcs_failsafe import GcsFailsafe, GcsLink
+from sitl.vehicle.gcs_failsafe import GcsFailsafe, GcsLink, response
 from sitl.vehicle.mavconst import CMD_COMPONENT_ARM_DISARM, CMD_NAV_TAKEOFF
 from sitl.vehicle.modes import FlightMode, Style
 from sitl.vehicle.params import ParamTable
@@ -70,6 +70,23 @@ def test_disabled_never_fires():
                                            (5, "LAND"), (6, "RTL"), (7, "BRAKE")])  # fmt: skip
 def test_actions_as_arducopter_falls_back(value, action):
     assert GcsFailsafe(_params(FS_GCS_ENABLE=value)).action == action
+
+
+@pytest.mark.parametrize(
+    "options, state, expected",
+    [
+        (16, {"armed": False}, ("GCS Failsafe", "none")),
+        (16, {"landed": True}, ("GCS Failsafe - Disarming", "DISARM")),
+        (16, {}, ("GCS Failsafe", "RTL")),  # GUIDED, flying: the action
+        (16, {"pilot_mode": True}, ("GCS Failsafe - Continuing Pilot Control", "none")),
+        (0, {"pilot_mode": True}, ("GCS Failsafe", "RTL")),
+        (16, {"landing": True}, ("GCS Failsafe", "RTL")),  # ArduCopter's default: even landing
+        (24, {"landing": True}, ("GCS Failsafe - Continuing Landing", "LAND")),
+    ],
+)  # fmt: skip
+def test_response_in_arducopters_order(options, state, expected):
+    flags = {"armed": True, "landed": False, "landing": False, "pilot_mode": False, **state}
+    assert response("RTL", options, **flags) == expected
 
 
 def test_rtl_altitude_and_its_cone():
@@ -167,6 +184,16 @@ def test_landed_it_disarms_and_disarmed_it_only_says_so(qball):
     quiet.gcs_until_s = 0.5
     quiet.step(7.0)
     assert quiet.texts == ["GCS Failsafe"] and quiet.named("failsafe")[0]["action"] == "none"
+
+
+def test_in_loiter_the_pilot_keeps_it_by_default(qball):
+    v = Vehicle(qball, FS_GCS_ENABLE=1)  # FS_OPTIONS 16, ArduCopter's default
+    v.fly_guided_to((1.0, 0.0, -0.5))
+    assert v.ap.request_mode(FlightMode.POSITION) == 0  # LOITER
+    v.gcs_until_s = v.sim.t_s
+    v.step(7.0)
+    assert "GCS Failsafe - Continuing Pilot Control" in v.texts
+    assert v.ap.mode is FlightMode.POSITION and v.named("failsafe")[0]["action"] == "none"
 
 
 def test_without_heartbeats_ever_nothing_happens(qball):
