@@ -48,8 +48,9 @@ def add_parser(commands) -> None:
     )
     parser.add_argument("url", help="link URL, e.g. udp:127.0.0.1:14550")
     parser.add_argument(
-        "--mission", default="fig1a", metavar="FILE", help="mission TOML file or name (fig1a)"
-    )
+        "--mission", default="fig1a", metavar="FILE",
+        help="mission TOML file or name (fig1a), or a QGroundControl .plan file",
+    )  # fmt: skip
     parser.add_argument("--json-events", action="store_true", help="one JSON object per line")
     parser.add_argument(
         "--log-dir", type=Path, default=Path("logs"), help="where the session tlog goes (logs/)"

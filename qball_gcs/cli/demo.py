@@ -62,7 +62,9 @@ def add_parser(commands) -> None:
     parser.add_argument(
         "--scenario", choices=sorted(SCENARIOS), default="fig1a", help="which experiment (fig1a)"
     )
-    parser.add_argument("--mission", metavar="FILE", help="fly this mission instead")
+    parser.add_argument(
+        "--mission", metavar="FILE", help="fly this mission (TOML or QGC .plan) instead"
+    )
     parser.add_argument(
         "--speedup", type=positive_float, help="SITL speed-up (default 5; 2 for fig2, whose fault "
         "diagnosis must keep up with the telemetry)",
