@@ -18,9 +18,10 @@ from integration.mavclient import MavClient
 from integration.ports import free_udp_port
 from integration.test_connect_sitl import gcs_process
 
-# qball-gcs sends its heartbeat at 1 Hz of wall time: at 3x that is every 3 s of the vehicle's
-# time, inside FS_GCS_TIMEOUT (5 s). A modest speed-up keeps the setpoint stream in time too.
-SPEEDUP = 3.0
+# qball-gcs sends its heartbeat at 1 Hz of wall time: at 2.5x that is every 2.5 s of the
+# vehicle's time, well inside FS_GCS_TIMEOUT (5 s) even on a loaded machine. A modest speed-up
+# keeps the setpoint stream in time too.
+SPEEDUP = 2.5
 
 
 def _fly_and_kill(tmp_path, style: str, params: list[str]):
