@@ -61,8 +61,9 @@ def add_parser(commands) -> None:
         "udpout:127.0.0.1:14550 for a ground station listening there",
     )  # fmt: skip
     parser.add_argument(
-        "--mission", default="fig1a", metavar="FILE", help="mission TOML file or name (fig1a)"
-    )
+        "--mission", default="fig1a", metavar="FILE",
+        help="mission TOML file or name (fig1a), or a QGroundControl .plan file",
+    )  # fmt: skip
     parser.add_argument("--json-events", action="store_true", help="one JSON object per line")
     parser.add_argument(
         "--log-dir", type=Path, default=Path("logs"), help="where the session tlog goes (logs/)"
