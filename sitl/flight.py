@@ -6,6 +6,12 @@ The same FlightMachine (qball_gcs/flight/machine.py) and FaultPipeline (qball_gc
 built by qball-sitl's own MAVLink message builders and decoded by qball-gcs's codec, as over a
 link, at the SITL's stream rates. A flight is deterministic for its seed, and runs many times
 faster than real time, so it suits tests and fault campaigns.
+
+`channel` puts a telemetry radio between them (sitl/channel.py): the encoded telemetry and the
+heartbeat are lost, delayed, reordered and duplicated on the way down, the setpoints on the way
+up, each direction from its own seed. Mode changes and arming stay reliable: `connect` sends
+them as acknowledged, retried commands. `style="ardupilot"` flies as in GUIDED: the take-off is
+the vehicle's own climb (NAV_TAKEOFF), the heartbeat says ArduPilot.
 """
 
 from __future__ import annotations
@@ -23,6 +29,7 @@ from qball_gcs.core.telemetry import AttitudeSample, VehicleStatusSample
 from qball_gcs.flight import machine as fm
 from qball_gcs.io.codec import TelemetryCodec
 from qball_gcs.io.modes import VehicleMode
+from sitl.channel import ChannelSpec, LossyChannel
 from sitl.plant.faults import ScheduledFault
 from sitl.plant.options import onboard_vehicle
 from sitl.plant.sensors import SensorNoise, SensorReadings
@@ -55,8 +62,15 @@ class FlightResult:
 class _LockstepVehicle:
     """The simulated vehicle as the machine sees it: actions in, ticks and samples out."""
 
-    def __init__(self, sim: Simulation, config: VehicleConfig, rate_hz: float):
+    def __init__(
+        self, sim: Simulation, config: VehicleConfig, rate_hz: float, *,
+        channel: ChannelSpec | None = None, seed: int = 0, style: str = "px4",
+    ):  # fmt: skip
         self.sim = sim
+        self.style = style
+        # one generator per direction, so the downlink's fate does not depend on the uplink's
+        self.down = None if channel is None else LossyChannel(channel, seed=2 * seed + 1)
+        self.up = None if channel is None else LossyChannel(channel, seed=2 * seed + 2)
         self.config = config
         self.rate_hz = rate_hz
         self.codec = TelemetryCodec()
@@ -84,21 +98,32 @@ class _LockstepVehicle:
         )  # fmt: skip
 
     def samples(self) -> list:
-        """Telemetry due now, through the SITL's builders and the GCS's codec."""
-        t_s, due = self.sim.t_s, []
+        """Telemetry arriving now: built by the SITL's builders when due, through the channel
+        if there is one, decoded by the GCS's codec."""
+        t_s, sent = self.sim.t_s, []
         readings = None
         for name, rate_hz in STREAM_HZ.items():
             if t_s + 1e-9 >= self._next_s[name]:
                 self._next_s[name] += 1.0 / rate_hz
                 readings = readings or self.sim.sensors()
-                if name == "local_position_ned":
-                    self.position = readings
-                sample = self.codec.decode(getattr(telemetry, name)(self.context, readings))
-                if sample is not None:
-                    due.append(sample)
+                sent.append((name, readings, getattr(telemetry, name)(self.context, readings)))
         if t_s + 1e-9 >= self._next_s["status"]:
             self._next_s["status"] += 1.0 / _STATUS_HZ
-            due.append(VehicleStatusSample(t_s, self.sim.armed, "px4", "quadrotor", 0))
+            status = VehicleStatusSample(t_s, self.sim.armed, self.style, "quadrotor", 0)
+            sent.append(("status", None, status))
+        if self.down is not None:
+            for packet in sent:
+                self.down.send(t_s, packet)
+            sent = self.down.due(t_s)
+        due = []
+        for name, readings, message in sent:
+            if name == "local_position_ned" and (
+                self.position is None or readings.t_s > self.position.t_s
+            ):  # the executor's pose: the newest position that arrived
+                self.position = readings
+            sample = message if name == "status" else self.codec.decode(message)
+            if sample is not None:
+                due.append(sample)
         self.attitudes += [s for s in due if isinstance(s, AttitudeSample)]
         return due
 
@@ -116,7 +141,19 @@ class _LockstepVehicle:
         x, y, z, psi = sample.position
         vx, vy, vz, _ = sample.velocity
         ax, ay, az, _ = sample.acceleration
-        self.sim.command_position((x, -y, -z), (vx, -vy, -vz), (ax, -ay, -az), -psi)
+        setpoint = ((x, -y, -z), (vx, -vy, -vz), (ax, -ay, -az), -psi)
+        if self.up is None:
+            self.sim.command_position(*setpoint)
+        else:
+            self.up.send(t_s, setpoint)
+
+    def receive_setpoints(self) -> None:
+        """Setpoints the uplink delivers now (the vehicle follows them only in OFFBOARD)."""
+        if self.up is None:
+            return
+        for setpoint in self.up.due(self.sim.t_s):
+            if self.mode is VehicleMode.OFFBOARD and self.sim.armed:
+                self.sim.command_position(*setpoint)
 
     def perform(self, action: fm.Action, result: FlightResult) -> None:  # noqa: C901
         sim = self.sim
@@ -141,8 +178,11 @@ class _LockstepVehicle:
                 _emit(result, sim.t_s, "armed")
             case fm.Disarm():
                 sim.disarm()
-            case fm.TakeOff():
-                raise ValueError("the lockstep flight flies PX4 style; TakeOff is ArduPilot's")
+            case fm.TakeOff(altitude_m):
+                if self.style != "ardupilot":
+                    raise ValueError("TakeOff is ArduPilot's; this lockstep flight flies PX4")
+                n, e, _ = (float(v) for v in self.sim.sensors().position_ned_m)
+                sim.command_position((n, e, -altitude_m))  # GUIDED's own climb, above home
             case fm.Emit(event, fields):
                 _emit(result, sim.t_s, event, **fields)
             case fm.LegDone(number, target, t0_s, settling_time_s):
@@ -174,19 +214,27 @@ def fly_mission(
     seed: int = 0,
     noise: SensorNoise | None = None,
     pipeline: FaultPipeline | None = None,
+    channel: ChannelSpec | None = None,
+    style: str = "px4",
 ) -> FlightResult:
     """Fly `mission` from the ground at the origin to landing; `config` is what qball-gcs plans
     and diagnoses with, `plant` what is simulated (the same unless given: a model mismatch;
     its `[plant]` table, if any, picks the physics and the wind, as for qball-sitl).
     `pipeline` is the fault pipeline to diagnose with (default: a new one for `config`), given
-    by a caller that reads it afterwards (its estimates, its monitor)."""
+    by a caller that reads it afterwards (its estimates, its monitor). `channel`: a lossy radio
+    link both ways (module doc), seeded from `seed`; `style`: "px4" or "ardupilot"."""
+    if style not in ("px4", "ardupilot"):
+        raise ValueError(f"style must be px4 or ardupilot, not {style!r}")
     plant = plant or config
     onboard = onboard_vehicle(plant.vehicle, plant.plant)  # a [plant] table: its own physics
     sim = Simulation(onboard, seed=seed, noise=noise, plant=plant.plant)
     sim.schedule_faults(faults)
-    vehicle = _LockstepVehicle(sim, plant, mission.stream_rate_hz)
+    vehicle = _LockstepVehicle(sim, plant, mission.stream_rate_hz, channel=channel, seed=seed,
+                               style=style)  # fmt: skip
     diagnosis = mission.faults.enabled
-    machine = fm.FlightMachine(mission, config.vehicle, diagnosis=diagnosis)
+    machine = fm.FlightMachine(
+        mission, config.vehicle, diagnosis=diagnosis, ardupilot=style == "ardupilot"
+    )
     if diagnosis and pipeline is None:
         pipeline = FaultPipeline(config.vehicle, settings=config.fdd)
     pipeline = pipeline if diagnosis else None
@@ -196,6 +244,7 @@ def fly_mission(
     while not machine.finished and sim.t_s < _LIMIT_S:
         for step_s in _substeps(TICK_S):
             vehicle.stream()
+            vehicle.receive_setpoints()
             for sample in vehicle.samples():
                 for record in pipeline.feed(sample) if pipeline else ():
                     _emit(result, record.get("t_vehicle_s") or sim.t_s, record["event"],

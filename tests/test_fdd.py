@@ -129,18 +129,25 @@ def test_no_motor_outputs_says_so_and_never_starts(vehicle, rotor2_run):
     assert not pipeline.running and pipeline.time_running_s == 0.0
 
 
-def test_a_position_dropout_stops_fdd_and_it_restarts(vehicle, rotor2_run):
+def test_a_position_dropout_pauses_fdd_and_it_resumes(vehicle, rotor2_run):
+    """A 1 s gap in the position stream: one fdd_paused (the gap is longer than telemetry
+    quality allows, 0.3 s, before the stream's 0.5 s timeout) and one fdd_resumed, not a stop
+    and a start; the fault at 5 s is still found."""
     samples = without(telemetry_samples(rotor2_run, vehicle), PositionSample, 2.0, 3.0)
     pipeline = FaultPipeline(vehicle, settings=IN_AIR)
     events = pipeline.feed_all(samples)
     names = [e["event"] for e in events]
-    assert names[:4] == ["fdd_started", "stream_missing", "fdd_stopped", "fdd_started"]
-    assert events[2]["reason"] == "position stream missing"
-    assert events[2]["t_vehicle_s"] == pytest.approx(2.5, abs=0.02)
-    # back after a second without gaps, and the fault at 5 s is still found
-    assert events[3]["t_vehicle_s"] == pytest.approx(4.0, abs=0.05)
+    assert names[:3] == ["fdd_started", "fdd_paused", "fdd_resumed"]
+    assert "fdd_stopped" not in names and "stream_missing" not in names
+    paused = events[1]
+    assert paused["cause"] == "telemetry_poor" and "position stream has a gap" in paused["reason"]
+    assert paused["t_vehicle_s"] == pytest.approx(2.35, abs=0.06)  # judged every 0.1 s
+    assert paused["telemetry"]["position"]["longest_gap_s"] > 0.3
+    # back after a second without gaps
+    assert events[2]["t_vehicle_s"] == pytest.approx(4.0, abs=0.05)
+    assert events[2]["paused_s"] == pytest.approx(1.65, abs=0.1)
     assert [e["rotor"] for e in of(events, "fault_identified")] == [2]
-    assert pipeline.time_running_s == pytest.approx(10.5 - 1.5, abs=0.1)
+    assert pipeline.time_running_s == pytest.approx(10.5 - 1.65, abs=0.1)
 
 
 def test_on_the_ground_and_disarmed_fdd_waits(vehicle, rotor2_run):

@@ -65,6 +65,7 @@ from qball_gcs.core import model
 from qball_gcs.core.fault import FaultDetected, FaultMonitor, MonitorTuning
 from qball_gcs.core.fdd.frames import ModelFrameConverter
 from qball_gcs.core.fdd.model_fit import ModelFitCheck
+from qball_gcs.core.fdd.quality import TelemetryQuality
 from qball_gcs.core.fdd.settings import FddSettings
 from qball_gcs.core.params import VehicleParams
 from qball_gcs.core.ukf import RotorLossEstimator, UkfTuning
@@ -75,6 +76,7 @@ _PRIORITY = {"status": 0, "pwm": 1, "position": 2, "attitude": 3, "imu": 4}
 _MEASUREMENTS = ("position", "attitude", "imu")
 # MAV_TYPE names the quadrotor model fits ("unknown": a log that does not say, e.g. a ULog)
 _QUADROTOR_TYPES = ("quadrotor", "unknown", "generic")
+_QUALITY_EVERY_S = 0.1  # how often the telemetry's quality is judged, vehicle time
 
 
 @dataclass(frozen=True)
@@ -141,6 +143,8 @@ class FaultPipeline:
         events: list[dict] = []
         t_s = item[0]
         kind = item[1]
+        if not self._quality.arrived(kind, t_s):
+            return events  # a duplicate the radio delivered twice
         own_last = self._own_last.get(kind)
         if own_last is not None and t_s < own_last - _REBOOT_BACK_S:
             events += self.flush()  # a stream's own clock went back: the vehicle rebooted
@@ -151,12 +155,15 @@ class FaultPipeline:
             if stream is not None:
                 stream.late_s = self._newest_s - t_s
             return events
+        elif t_s < self._released_s:
+            self._quality.late(kind)  # behind what the estimator has used: stale, dropped
+            return events
         self._own_last[kind] = t_s
         if self._newest_s is None or t_s > self._newest_s:
             self._newest_s = t_s
         self._seq += 1
         heapq.heappush(self._heap, (t_s, _PRIORITY[item[1]], self._seq, item[1], item[2]))
-        release_s = self._newest_s - self.settings.reorder_window_s
+        release_s = self._newest_s - self._reorder_window_s()
         heap = self._heap
         while heap and heap[0][0] <= release_s:
             t, _, _, kind, values = heapq.heappop(heap)
@@ -172,12 +179,15 @@ class FaultPipeline:
         return events + self.flush()
 
     def flush(self) -> list[dict]:
-        """Process every sample still held for ordering (end of a log)."""
+        """Process every sample still held for ordering (end of a log); close an open
+        model_mismatch episode."""
         events: list[dict] = []
         while self._heap:
             t, _, _, kind, values = heapq.heappop(self._heap)
             self._process(t, kind, values, events)
         self._update_group(events)
+        self._release_held(None, events)
+        self._close_mismatch(events)
         return events
 
     def end(self, reason: str) -> list[dict]:
@@ -206,6 +216,16 @@ class FaultPipeline:
     def estimator(self) -> RotorLossEstimator | None:
         return self._estimator
 
+    @property
+    def quality(self) -> TelemetryQuality:
+        """The telemetry's measured quality (loss, gaps, reorder depth, duplicates, late)."""
+        return self._quality
+
+    @property
+    def paused(self) -> dict | None:
+        """The open fdd_paused event while diagnosis waits for better telemetry, else None."""
+        return self._paused
+
     def estimates(self) -> EstimateTrace:
         """w_i and sigma_i over vehicle time, one row every `record_interval_s` while running."""
         if not self._trace:
@@ -232,7 +252,6 @@ class FaultPipeline:
         self._monitor = self._monitor_cls(self.monitor_tuning)
         self._armed: bool | None = None
         self._not_applicable: str | None = None  # the vehicle type, when it is no quadrotor
-        self._mismatch_reported = False
         self._fit = ModelFitCheck(self._hover_pwm, self.settings.model_fit)
         self._low_since_s: float | None = None
         self._converter.reset()
@@ -242,11 +261,26 @@ class FaultPipeline:
         self._took_off = False  # started by a lift-off seen from the ground
         self._ended = False  # end(): no restart in this session
         self._next_record_s = -math.inf
+        self._quality = TelemetryQuality(self.ukf_tuning.required_streams, self.settings.quality)
+        self._released_s = -math.inf  # vehicle time of the last sample processed
+        self._pwm_interval_s: float | None = None  # the input stream's nominal interval
+        self._next_quality_s = -math.inf
+        self._quality_bad = False  # the last verdict said too poor to diagnose on
+        self._good_since_s: float | None = None  # good telemetry since, while paused
+        self._paused: dict | None = None  # the fdd_paused event of the pause under way
+        self._mismatch: dict | None = None  # the model_mismatch episode under way
+        self._pwm_in: tuple[float, tuple] | None = None  # last input given to the estimator
+        self._quiet_until_s = -math.inf  # the monitor does not judge before (an input step)
+        self._held: list[tuple[float, str, tuple]] = []  # measurements waiting for an input
 
     def _process(self, t_s: float, kind: str, values: tuple, events: list) -> None:
         if self._start_s is None:
             self._start_s = t_s
         self._clock_s = t_s
+        self._released_s = t_s
+        if t_s >= self._next_quality_s:
+            self._next_quality_s = t_s + _QUALITY_EVERY_S
+            self._judge_quality(t_s, events)
         if kind == "status":
             self._armed = values[0]
             if values[1] not in _QUADROTOR_TYPES and self._not_applicable is None:
@@ -268,15 +302,61 @@ class FaultPipeline:
         if estimator is None or kind == "status":
             return
         if kind == "pwm":
+            self._note_input_step(t_s, values)
+            self._release_held((t_s, values), events)
             estimator.input_pwm(t_s, values)
+            self._pwm_in = (t_s, values)
             return
         last = self._last_used.get(kind)
         if last is not None and t_s - last < self.settings.min_update_interval_s - 1e-6:
             return
         self._last_used[kind] = t_s
+        if self._held or self._input_stale(t_s):
+            self._held.append((t_s, kind, values))  # wait for the input after the gap
+            return
         if not self._group:
             self._group_t_s = t_s
         self._group[kind] = values
+
+    def _note_input_step(self, t_s: float, pwm: tuple) -> None:
+        """A step in the input too large for its samples to say what the rotors did between
+        them: the monitor waits `input_step_settle_s` before judging estimates again."""
+        if self._pwm_in is None:
+            return
+        step = max(abs(a - b) for a, b in zip(pwm, self._pwm_in[1], strict=True))
+        if step > self.settings.input_step_fraction * self._hover_pwm:
+            self._quiet_until_s = t_s + self.settings.input_step_settle_s
+
+    def _input_stale(self, t_s: float) -> bool:
+        """The next input was due before `t_s` and has not come (lost, or still on its way):
+        predicting on the last one while the vehicle manoeuvres reads the changed command as
+        a lost rotor."""
+        nominal = self._pwm_interval_s
+        if self._pwm_in is None or nominal is None:
+            return False
+        return t_s - self._pwm_in[0] >= self.settings.input_wait_intervals * nominal
+
+    def _release_held(self, pwm_next: tuple[float, tuple] | None, events: list) -> None:
+        """Measurements that waited across an input gap: each with the input interpolated
+        between the samples either side of the gap (the last one held if none came)."""
+        held, self._held = self._held, []
+        estimator = self._estimator
+        if not held or estimator is None:
+            return
+        self._update_group(events)
+        t0_s, pwm0 = self._pwm_in
+        for t_s, kind, values in held:
+            if pwm_next is not None and pwm_next[0] > t0_s:
+                share = min(1.0, max(0.0, (t_s - t0_s) / (pwm_next[0] - t0_s)))
+                pwm = tuple(a + share * (b - a) for a, b in zip(pwm0, pwm_next[1], strict=True))
+                if estimator.input_pwm(t_s, pwm):
+                    self._pwm_in = (t_s, pwm)
+            if self._group and (kind in self._group or t_s > self._group_t_s + 1e-3):
+                self._update_group(events)
+            if not self._group:
+                self._group_t_s = t_s
+            self._group[kind] = values
+        self._update_group(events)
 
     def _update_group(self, events: list) -> None:
         """The measurements pending at one vehicle time, as one stacked estimator update."""
@@ -301,7 +381,10 @@ class FaultPipeline:
             # a little early, so that stamps in whole milliseconds keep the interval exact
             self._next_record_s = estimate.t_s + self.settings.record_interval_s - 1e-6
             self._trace.append((estimate.t_s, *estimate.loss, *estimate.loss_sigma))
-        if not self._model_fits(estimate, events):
+        nis = estimator.last_nis_per_dim.get("stacked", 0.0)
+        if nis > self.settings.quiet_nis_per_dim:
+            self._quiet_until_s = estimate.t_s + self.settings.input_step_settle_s
+        if not self._model_fits(estimate, events) or estimate.t_s < self._quiet_until_s:
             return
         for event in self._monitor.observe(estimate):
             events.append(self._fault_event(event))
@@ -342,13 +425,23 @@ class FaultPipeline:
         return False
 
     def _check_mismatch(self, t_s: float, events: list) -> None:
-        """Several rotors alarmed at once: not a single rotor fault, the model does not fit."""
+        """Several rotors alarmed at once: not a single rotor fault, the model does not fit.
+        One episode lasts until diagnosis pauses or stops; it is reported once, when it ends,
+        with how many further alarms it saw and when it started and ended."""
         detected = self._monitor.detected
-        if len(detected) >= 2 and not self._mismatch_reported:
-            self._mismatch_reported = True
-            events.append(
-                {"event": "model_mismatch", "rotors": sorted(detected), "t_vehicle_s": t_s}
-            )
+        if len(detected) < 2:
+            return
+        if self._mismatch is None:
+            self._mismatch = {"event": "model_mismatch", "rotors": sorted(detected), "count": 0,
+                              "t_start_s": t_s, "t_end_s": t_s, "t_vehicle_s": t_s}  # fmt: skip
+        self._mismatch["rotors"] = sorted(detected)
+        self._mismatch["count"] += 1
+        self._mismatch["t_end_s"] = t_s
+
+    def _close_mismatch(self, events: list) -> None:
+        if self._mismatch is not None:
+            events.append(self._mismatch)
+            self._mismatch = None
 
     def _fault_event(self, event) -> dict:
         output = self.settings.motor_outputs[event.rotor - 1]
@@ -388,13 +481,16 @@ class FaultPipeline:
             since = self._start_s if stream.last_s is None else stream.last_s
             if t_s - since > self._timeouts[kind]:
                 stream.missing = True
-                if not stream.reported:
+                if self._estimator is not None:
+                    gap_s = t_s - since
+                    self._pause(t_s, "stream_gap", f"{kind} stream silent for {gap_s:.2f} s",
+                                events, stream=kind)  # fmt: skip
+                elif not stream.reported and self._paused is None:  # else the pause says it
                     stream.reported = True
                     event = {"event": "stream_missing", "stream": kind, "t_vehicle_s": t_s}
                     if stream.late_s is not None:
                         event["late_s"] = round(stream.late_s, 3)
                     events.append(event)
-                self._stop(t_s, f"{kind} stream missing", events)
 
     def _airborne_gate(self, t_s: float, events: list) -> None:
         pwm = self._latest.get("pwm")
@@ -416,6 +512,8 @@ class FaultPipeline:
         if self._armed is False or self._not_applicable is not None or self._ended:
             return
         if any(s.missing for s in self._streams.values()):
+            return
+        if self._paused is not None and not self._good_enough(t_s):
             return
         lifted = self._lifted()  # called on every input: it keeps track of the ground
         if lifted and mean_pwm >= self.settings.airborne_stop_fraction * self._hover_pwm:
@@ -470,15 +568,72 @@ class FaultPipeline:
         self._last_used = {}
         self._low_since_s = None
         self._run_start_s = t_s
-        for stream in self._streams.values():
-            stream.reported = False
-        events.append({"event": "fdd_started", "t_vehicle_s": t_s})
+        self._pwm_in = (latest["pwm"][0], tuple(pwm))
+        detected = self._monitor.detected
+        if len(detected) == 1:  # a fault found before the pause: still the one hypothesis
+            self._estimator.isolate(next(iter(detected)))
+        paused, self._paused = self._paused, None
+        if paused is None:
+            events.append({"event": "fdd_started", "t_vehicle_s": t_s})
+            return
+        events.append({"event": "fdd_resumed", "cause": paused["cause"],
+                       "paused_s": round(t_s - paused["t_vehicle_s"], 3),
+                       "t_vehicle_s": t_s})  # fmt: skip
 
     def _stop(self, t_s: float, reason: str, events: list) -> None:
+        """Diagnosis over until a new lift-off (landed, disarmed, misfit ...); a pause under
+        way ends in the stop."""
         if self._estimator is None:
+            if self._paused is not None:
+                self._paused = None
+                events.append({"event": "fdd_stopped", "reason": reason, "t_vehicle_s": t_s})
             return
+        self._halt(t_s, events)
+        events.append({"event": "fdd_stopped", "reason": reason, "t_vehicle_s": t_s})
+
+    def _halt(self, t_s: float, events: list) -> None:
+        self._release_held(None, events)
         self._estimator, self._group = None, {}
         self._fit.pause()
         self._run_total_s += t_s - self._run_start_s
         self._run_start_s = None
-        events.append({"event": "fdd_stopped", "reason": reason, "t_vehicle_s": t_s})
+        self._close_mismatch(events)
+
+    # ---- degraded telemetry: pause and resume ----------------------------------------------
+
+    def _reorder_window_s(self) -> float:
+        """Hold samples as long as they have been seen to arrive out of order (a radio's
+        latency jitter), at least `reorder_window_s`, at most `max_reorder_window_s`."""
+        settings = self.settings
+        depth_s = 1.2 * self._quality.reorder_depth_s() + 0.01
+        return min(settings.max_reorder_window_s, max(settings.reorder_window_s, depth_s))
+
+    def _judge_quality(self, t_s: float, events: list) -> None:
+        if "pwm" in self._streams:
+            self._pwm_interval_s = self._quality.nominal_interval_s("pwm")
+        verdict = self._quality.verdict(t_s)
+        self._quality_bad = not verdict.ok
+        if verdict.ok:
+            if self._good_since_s is None:
+                self._good_since_s = t_s
+            return
+        self._good_since_s = None
+        if self._estimator is not None:
+            self._pause(t_s, "telemetry_poor", verdict.reason, events,
+                        telemetry=verdict.figures)  # fmt: skip
+
+    def _good_enough(self, t_s: float) -> bool:
+        """Telemetry good again, for long enough to trust it (`restored_after_s`)."""
+        since = self._good_since_s
+        return since is not None and t_s - since >= self.settings.restored_after_s
+
+    def _pause(self, t_s: float, cause: str, reason: str, events: list, **figures) -> None:
+        """Too poor to diagnose on: no estimate, no alarm, and say so once per gap; the
+        estimator restarts from the measurements when telemetry is good again."""
+        self._halt(t_s, events)
+        self._good_since_s = None
+        if "telemetry" not in figures:
+            figures["telemetry"] = self._quality.verdict(t_s).figures
+        self._paused = {"event": "fdd_paused", "cause": cause, "reason": reason, **figures,
+                        "t_vehicle_s": t_s}  # fmt: skip
+        events.append(self._paused)

@@ -22,6 +22,7 @@ from pydantic import BaseModel, ConfigDict, Field, field_validator
 
 from qball_gcs.core.fault import MonitorTuning
 from qball_gcs.core.fdd.model_fit import ModelFitTuning
+from qball_gcs.core.fdd.quality import QualityTuning
 from qball_gcs.core.ukf_values import UkfTuning
 
 
@@ -37,12 +38,38 @@ class FddSettings(BaseModel):
     reorder_window_s: float = Field(
         0.05, ge=0, description="samples are held this long to put streams in vehicle-time order"
     )
+    # a radio delivers samples out of order by its latency's jitter: the hold grows to the
+    # measured reorder depth (telemetry quality), up to this
+    max_reorder_window_s: float = Field(
+        0.3, ge=0, description="... or up to this long, when they arrive that far out of order"
+    )
+    # a lost input sample leaves the estimator predicting on a stale command while the vehicle
+    # manoeuvres (a 25 % loss on a leg's start raised false alarms): a measurement this long
+    # after the last input, when the next one was due, waits for it, and the input in between
+    # is interpolated
+    input_wait_intervals: float = Field(
+        0.75, gt=0, description="... in nominal input intervals after the last input"
+    )
     max_lag_s: float = Field(
         0.5, gt=0, description="a sample this far behind the newest is on a disagreeing clock"
     )
     # 50 Hz of measurement updates (every PWM sample still goes in as input): on 100 Hz
     # telemetry of a 40 % loss on each rotor, detection and identification times and w came
     # out the same as with every sample (to 0.03 s and 0.003), at 1.8 times the speed.
+    # Over a radio, setpoints arrive reordered and the onboard controller (100 Hz) swings its
+    # commands between two 50 Hz SERVO_OUTPUT_RAW samples (0 to full scale, seen at leg
+    # starts): the sampled input does not say what the rotors did, NIS per dim reaches 8-21
+    # and w jumps by 0.15-0.3 for 0.2 s. The monitor does not judge estimates that soon after
+    # a step this large in the input (a fault shows as a loss the controller then answers).
+    input_step_fraction: float = Field(
+        0.5, gt=0, description="an input step over this times hover PWM on one rotor ..."
+    )
+    input_step_settle_s: float = Field(
+        0.3, ge=0, description="... keeps the monitor from judging for this long [s]"
+    )
+    quiet_nis_per_dim: float = Field(
+        4.0, gt=0, description="... as does a measurement the model explains this badly"
+    )
     min_update_interval_s: float = Field(
         0.02, ge=0, description="per measurement stream: closer samples are skipped"
     )
@@ -66,6 +93,7 @@ class FddSettings(BaseModel):
     ukf: UkfTuning = UkfTuning()
     monitor: MonitorTuning = MonitorTuning()
     model_fit: ModelFitTuning = ModelFitTuning()
+    quality: QualityTuning = QualityTuning()
 
     @field_validator("motor_outputs")
     @classmethod

@@ -1,0 +1,210 @@
+"""How good the telemetry is for diagnosis: per stream, over a sliding window of vehicle time.
+
+A telemetry radio loses samples, delays them by a latency that varies from packet to packet (so
+they arrive out of order) and now and then delivers one twice. Diagnosis needs to know by how
+much, from the samples alone (vehicle time stamps in arrival order; no clock shared with the
+vehicle is needed):
+
+- nominal interval: the lower quartile of the intervals between consecutive stamps in the
+  window (a lost sample doubles an interval, none shortens it; below half the samples lost,
+  the quartile is the nominal one), so the expected rate is known without being told;
+- loss fraction: 1 - received / expected over the window;
+- longest gap: the longest interval between consecutive stamps in the window;
+- reorder depth: how far behind the newest stamp of any stream a sample arrived, the largest
+  over the window. Samples must be held at least this long to be put back in order.
+- duplicates and late samples (behind what was already used) are counted.
+
+`TelemetryQuality.verdict(t_s)` says whether the streams are good enough to diagnose on, with
+the figures. Pure: no I/O, no clock of its own.
+"""
+
+from __future__ import annotations
+
+from collections import deque
+from dataclasses import dataclass, field
+from itertools import pairwise
+
+from pydantic import BaseModel, ConfigDict, Field
+
+INPUT_STREAM = "pwm"  # the rotor commands the estimator predicts with
+
+
+class QualityTuning(BaseModel):
+    """When telemetry counts as too poor to diagnose on (a config's `[fdd.quality]`)."""
+
+    model_config = ConfigDict(frozen=True, extra="forbid", allow_inf_nan=False)
+
+    window_s: float = Field(2.0, gt=0, description="sliding window of vehicle time [s]")
+    # a lost input leaves the model predicting on a stale command; a lost measurement only
+    # costs one update (and a supervisor that falls behind thins the IMU by half on purpose)
+    max_loss: float = Field(
+        0.4, gt=0, le=1, description="the input stream losing more than this share: pause"
+    )
+    max_measurement_loss: float = Field(
+        0.75, gt=0, le=1, description="a measurement stream losing more than this: pause"
+    )
+    max_gap_s: float = Field(
+        0.3, gt=0, description="a gap longer than this in any stream pauses diagnosis [s]"
+    )
+    max_gap_intervals: float = Field(
+        2.5, gt=1, description="... or than this many of its nominal intervals, if longer"
+    )
+    max_reorder_s: float = Field(
+        0.4, gt=0, description="samples arriving later than this behind the newest: pause [s]"
+    )
+    min_samples: int = Field(5, ge=2, description="samples in the window before judging a stream")
+
+
+@dataclass
+class StreamQuality:
+    """The figures of one stream over the window."""
+
+    nominal_interval_s: float | None
+    loss: float
+    longest_gap_s: float
+    silence_s: float  # since its last sample
+    samples: int
+
+
+@dataclass
+class Verdict:
+    ok: bool
+    reason: str = ""
+    figures: dict = field(default_factory=dict)
+
+
+class _StreamWindow:
+    __slots__ = ("stamps", "last_s", "duplicates", "late")
+
+    def __init__(self):
+        self.stamps: deque[float] = deque()  # in vehicle-time order, no duplicates
+        self.last_s: float | None = None
+        self.duplicates = 0
+        self.late = 0
+
+
+class TelemetryQuality:
+    """Feed every arriving sample's stream and stamp; ask for a verdict."""
+
+    def __init__(self, streams, tuning: QualityTuning | None = None):
+        self.tuning = tuning or QualityTuning()
+        self._streams = {name: _StreamWindow() for name in streams}
+        self._newest_s: float | None = None
+        self._lateness: deque[tuple[float, float]] = deque()  # (newest stamp, lateness [s])
+
+    def reset(self) -> None:
+        self.__init__(tuple(self._streams), self.tuning)
+
+    def arrived(self, stream: str, t_s: float) -> bool:
+        """A sample of `stream` stamped `t_s` arrived; False if it is a duplicate (drop it)."""
+        if self._newest_s is None or t_s > self._newest_s:
+            self._newest_s = t_s
+        elif self._newest_s - t_s > 0.0:
+            self._lateness.append((self._newest_s, self._newest_s - t_s))
+        window = self._streams.get(stream)
+        if window is None:
+            return True
+        stamps = window.stamps
+        if t_s in stamps:
+            window.duplicates += 1
+            return False
+        if not stamps or t_s > stamps[-1]:
+            stamps.append(t_s)
+        else:  # out of order: insert in place (windows are short, this is rare and cheap)
+            index = len(stamps)
+            while index > 0 and stamps[index - 1] > t_s:
+                index -= 1
+            stamps.insert(index, t_s)
+        window.last_s = stamps[-1]
+        self._trim(window, self._newest_s)
+        return True
+
+    def late(self, stream: str) -> None:
+        """A sample arrived behind what was already used, and was dropped."""
+        window = self._streams.get(stream)
+        if window is not None:
+            window.late += 1
+
+    def reorder_depth_s(self) -> float:
+        """The largest lateness behind the newest stamp over the window [s]."""
+        if self._newest_s is None:
+            return 0.0
+        lateness = self._lateness
+        while lateness and lateness[0][0] < self._newest_s - self.tuning.window_s:
+            lateness.popleft()
+        return max((late for _, late in lateness), default=0.0)
+
+    def nominal_interval_s(self, stream: str) -> float | None:
+        stamps = self._streams[stream].stamps
+        intervals = sorted(b - a for a, b in pairwise(stamps) if b - a > 1e-6)
+        # the lower quartile: a lost sample lengthens an interval and none shortens it, but
+        # stamps jitter a little (the shortest of many would be too short)
+        return intervals[len(intervals) // 4] if intervals else None
+
+    def stream(self, stream: str, t_s: float) -> StreamQuality:
+        """Figures of `stream` over the window ending at vehicle time `t_s`. The loss counts
+        from the end of the last long gap on: a gap is judged as a gap (`silence_s`), and one
+        that has ended does not hold the loss figure up for a whole window."""
+        window = self._streams[stream]
+        self._trim(window, t_s)
+        stamps = list(window.stamps)
+        nominal = self.nominal_interval_s(stream)
+        silence_s = max(0.0, t_s - stamps[-1]) if stamps else 0.0
+        gaps = [b - a for a, b in pairwise(stamps)]
+        longest = max([*gaps, silence_s])
+        if nominal is None or len(stamps) < 2:
+            return StreamQuality(nominal, 0.0, longest, silence_s, len(stamps))
+        limit_s = max(self.tuning.max_gap_s, self.tuning.max_gap_intervals * nominal)
+        first = 0
+        for index, gap in enumerate(gaps):
+            if gap > limit_s:
+                first = index + 1
+        since = stamps[first:]  # not empty: the last stamp ends no gap
+        span_s = max(t_s, stamps[-1]) - since[0]  # stamps may run ahead of what was processed
+        expected = span_s / nominal + 1.0
+        loss = max(0.0, 1.0 - len(since) / expected)
+        return StreamQuality(nominal, loss, longest, silence_s, len(since))
+
+    def verdict(self, t_s: float) -> Verdict:
+        """Good enough to diagnose on at vehicle time `t_s`, or why not with the figures."""
+        tuning = self.tuning
+        figures: dict = {}
+        worst = ""
+        for name in self._streams:
+            quality = self.stream(name, t_s)
+            figures[name] = {
+                "loss": round(quality.loss, 3),
+                "longest_gap_s": round(quality.longest_gap_s, 3),
+                "rate_hz": None
+                if quality.nominal_interval_s is None
+                else round(1.0 / quality.nominal_interval_s, 1),
+            }
+            if not worst and quality.nominal_interval_s is not None:
+                if quality.silence_s > self.max_gap_s(quality):
+                    worst = f"{name} stream has a gap of {quality.silence_s:.2f} s"
+                elif quality.samples >= tuning.min_samples and quality.loss > (
+                    tuning.max_loss if name == INPUT_STREAM else tuning.max_measurement_loss
+                ):
+                    worst = f"{name} stream loses {quality.loss:.0%} of its samples"
+        depth = self.reorder_depth_s()
+        figures["reorder_depth_s"] = round(depth, 3)
+        if not worst and depth > tuning.max_reorder_s:
+            worst = f"samples arrive up to {depth:.2f} s out of order"
+        return Verdict(not worst, worst, figures)
+
+    def max_gap_s(self, quality: StreamQuality) -> float:
+        """The longest gap allowed in a stream: a slow stream (a 4 Hz position) has longer."""
+        nominal = quality.nominal_interval_s or 0.0
+        return max(self.tuning.max_gap_s, self.tuning.max_gap_intervals * nominal)
+
+    def counts(self) -> dict:
+        return {
+            name: {"duplicates": w.duplicates, "late": w.late} for name, w in self._streams.items()
+        }
+
+    def _trim(self, window: _StreamWindow, t_s: float | None) -> None:
+        if t_s is None:
+            return
+        stamps = window.stamps
+        while stamps and stamps[0] < t_s - self.tuning.window_s:
+            stamps.popleft()
