@@ -23,6 +23,8 @@ KNOWN_EVENTS = {
     "fdd_stopped",
     "fdd_not_applicable",
     "model_mismatch",
+    "fdd_paused",
+    "fdd_resumed",
 }
 
 

@@ -68,10 +68,13 @@ class FaultSupervisor:
             self.skipped += 1
             if not self._paused_reported:
                 self._paused_reported = True
+                rate = self.clock.rate()
                 self.events.emit(
-                    "fdd_paused", reason=f"the vehicle's clock runs {self.clock.rate():.1f} "
-                    f"times real time; fault diagnosis follows up to {self.max_speedup:g}",
-                )  # fmt: skip
+                    "fdd_paused", cause="clock_rate", reason=f"the vehicle's clock runs "
+                    f"{rate:.1f} times real time; fault diagnosis follows up to "
+                    f"{self.max_speedup:g}", clock_rate=round(rate, 2),
+                    max_speedup=self.max_speedup,
+                )  # fmt: skip (the pipeline's fdd_paused: cause, reason, figures)
             return
         if isinstance(sample, ImuSample):
             self._imu_seen += 1

@@ -271,6 +271,7 @@ class FaultPipeline:
         self._mismatch: dict | None = None  # the model_mismatch episode under way
         self._pwm_in: tuple[float, tuple] | None = None  # last input given to the estimator
         self._quiet_until_s = -math.inf  # the monitor does not judge before (an input step)
+        self._degraded = False  # a radio's link: samples lost or reordered (quality)
         self._held: list[tuple[float, str, tuple]] = []  # measurements waiting for an input
 
     def _process(self, t_s: float, kind: str, values: tuple, events: list) -> None:
@@ -324,7 +325,7 @@ class FaultPipeline:
         if self._pwm_in is None:
             return
         step = max(abs(a - b) for a, b in zip(pwm, self._pwm_in[1], strict=True))
-        if step > self.settings.input_step_fraction * self._hover_pwm:
+        if self._degraded and step > self.settings.input_step_fraction * self._hover_pwm:
             self._quiet_until_s = t_s + self.settings.input_step_settle_s
 
     def _input_stale(self, t_s: float) -> bool:
@@ -382,7 +383,7 @@ class FaultPipeline:
             self._next_record_s = estimate.t_s + self.settings.record_interval_s - 1e-6
             self._trace.append((estimate.t_s, *estimate.loss, *estimate.loss_sigma))
         nis = estimator.last_nis_per_dim.get("stacked", 0.0)
-        if nis > self.settings.quiet_nis_per_dim:
+        if self._degraded and nis > self.settings.quiet_nis_per_dim:
             self._quiet_until_s = estimate.t_s + self.settings.input_step_settle_s
         if not self._model_fits(estimate, events) or estimate.t_s < self._quiet_until_s:
             return
@@ -613,6 +614,7 @@ class FaultPipeline:
             self._pwm_interval_s = self._quality.nominal_interval_s("pwm")
         verdict = self._quality.verdict(t_s)
         self._quality_bad = not verdict.ok
+        self._degraded = self._quality.degraded(verdict)
         if verdict.ok:
             if self._good_since_s is None:
                 self._good_since_s = t_s

@@ -52,6 +52,12 @@ class QualityTuning(BaseModel):
     max_reorder_s: float = Field(
         0.4, gt=0, description="samples arriving later than this behind the newest: pause [s]"
     )
+    degraded_loss: float = Field(
+        0.05, ge=0, description="input loss above this: degraded (a radio), still usable"
+    )
+    degraded_reorder_s: float = Field(
+        0.03, ge=0, description="... or samples arriving this far out of order [s]"
+    )
     min_samples: int = Field(5, ge=2, description="samples in the window before judging a stream")
 
 
@@ -191,6 +197,16 @@ class TelemetryQuality:
         if not worst and depth > tuning.max_reorder_s:
             worst = f"samples arrive up to {depth:.2f} s out of order"
         return Verdict(not worst, worst, figures)
+
+    def degraded(self, verdict: Verdict) -> bool:
+        """Usable but degraded, as over a radio: the input stream loses samples or any
+        arrive out of order (a direct link or a log of one does neither)."""
+        figures = verdict.figures
+        pwm = figures.get(INPUT_STREAM, {})
+        return (
+            pwm.get("loss", 0.0) > self.tuning.degraded_loss
+            or figures.get("reorder_depth_s", 0.0) > self.tuning.degraded_reorder_s
+        )
 
     def max_gap_s(self, quality: StreamQuality) -> float:
         """The longest gap allowed in a stream: a slow stream (a 4 Hz position) has longer."""

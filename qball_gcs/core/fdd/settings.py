@@ -61,6 +61,8 @@ class FddSettings(BaseModel):
     # starts): the sampled input does not say what the rotors did, NIS per dim reaches 8-21
     # and w jumps by 0.15-0.3 for 0.2 s. The monitor does not judge estimates that soon after
     # a step this large in the input (a fault shows as a loss the controller then answers).
+    # Only while the telemetry is degraded (quality: input samples lost or reordered); a
+    # direct link keeps detection at its fastest.
     input_step_fraction: float = Field(
         0.5, gt=0, description="an input step over this times hover PWM on one rotor ..."
     )
