@@ -9,8 +9,8 @@ from __future__ import annotations
 import json
 
 import pytest
-
 from conftest import SHARED_LOGS
+
 from qball_gcs.cli.main import main
 
 LOG = SHARED_LOGS / "dronekit_flight.tlog"

@@ -70,11 +70,14 @@ class FaultSupervisor:
                 self._paused_reported = True
                 rate = self.clock.rate()
                 self.events.emit(
-                    "fdd_paused", cause="clock_rate", reason=f"the vehicle's clock runs "
+                    "fdd_paused",
+                    cause="clock_rate",
+                    reason=f"the vehicle's clock runs "
                     f"{rate:.1f} times real time; fault diagnosis follows up to "
-                    f"{self.max_speedup:g}", clock_rate=round(rate, 2),
+                    f"{self.max_speedup:g}",
+                    clock_rate=round(rate, 2),
                     max_speedup=self.max_speedup,
-                )  # fmt: skip (the pipeline's fdd_paused: cause, reason, figures)
+                )  # the pipeline's fdd_paused shape: cause, reason, figures
             return
         if isinstance(sample, ImuSample):
             self._imu_seen += 1
