@@ -120,6 +120,24 @@ def test_streams_out_of_order_and_duplicated_give_the_same_diagnosis(vehicle, ro
     assert pipeline.estimator.counts.out_of_order == 0
 
 
+def test_a_radio_link_gives_the_same_diagnosis(vehicle, rotor2_run):
+    """Through sitl's radio model (25 % lost, 150 +- 50 ms: reordered by up to 100 ms, 1 %
+    twice): the reorder window grows to the measured depth, nothing reaches the estimator out
+    of order, and the fault is found on rotor 2 alone."""
+    from sitl.channel import ChannelSpec, LossyChannel
+
+    channel = LossyChannel(ChannelSpec(0.25, 0.15, 0.05, 0.01), seed=4)
+    for sample in telemetry_samples(rotor2_run, vehicle, boot_s=BOOT_S):
+        channel.send(sample.t_vehicle_s, sample)
+    pipeline = FaultPipeline(vehicle, settings=IN_AIR)
+    events = pipeline.feed_all(channel.due(float("inf")))
+    assert_rotor2_diagnosed(events)
+    counts = pipeline.estimator.counts
+    assert counts.out_of_order == 0
+    assert 0.09 <= pipeline.quality.reorder_depth_s() <= 0.1
+    assert not of(events, "fdd_paused")  # degraded, not too poor
+
+
 def test_no_motor_outputs_says_so_and_never_starts(vehicle, rotor2_run):
     samples = without(telemetry_samples(rotor2_run, vehicle), MotorOutputSample)
     pipeline = FaultPipeline(vehicle, settings=IN_AIR)

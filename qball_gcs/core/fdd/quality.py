@@ -5,9 +5,9 @@ they arrive out of order) and now and then delivers one twice. Diagnosis needs t
 much, from the samples alone (vehicle time stamps in arrival order; no clock shared with the
 vehicle is needed):
 
-- nominal interval: the lower quartile of the intervals between consecutive stamps in the
-  window (a lost sample doubles an interval, none shortens it; below half the samples lost,
-  the quartile is the nominal one), so the expected rate is known without being told;
+- nominal interval: the median of the intervals near the shortest between consecutive stamps
+  in the window (a lost sample doubles an interval, none shortens it; stamps jitter a little),
+  so the expected rate is known without being told;
 - loss fraction: 1 - received / expected over the window;
 - longest gap: the longest interval between consecutive stamps in the window;
 - reorder depth: how far behind the newest stamp of any stream a sample arrived, the largest
@@ -143,9 +143,12 @@ class TelemetryQuality:
     def nominal_interval_s(self, stream: str) -> float | None:
         stamps = self._streams[stream].stamps
         intervals = sorted(b - a for a, b in pairwise(stamps) if b - a > 1e-6)
-        # the lower quartile: a lost sample lengthens an interval and none shortens it, but
-        # stamps jitter a little (the shortest of many would be too short)
-        return intervals[len(intervals) // 4] if intervals else None
+        if not intervals:
+            return None
+        # a lost sample lengthens an interval and none shortens it; the stamps jitter a
+        # little, so: the median of the intervals near the shortest
+        near = [dt for dt in intervals if dt <= 1.5 * intervals[0]]
+        return near[len(near) // 2]
 
     def stream(self, stream: str, t_s: float) -> StreamQuality:
         """Figures of `stream` over the window ending at vehicle time `t_s`. The loss counts
