@@ -110,6 +110,12 @@ def _mission_complete(r: dict):
     return INFO, f"mission complete: {len(legs)} leg{'s' if len(legs) != 1 else ''}"
 
 
+_PAUSE_CAUSE = {  # fdd_paused's causes (core/fdd/pipeline.py, flight/fault_supervisor.py)
+    "clock_rate": "simulator too fast",
+    "stream_gap": "telemetry gap",
+    "telemetry_poor": "telemetry too poor",
+}
+
 _RENDER = {
     "leg_started": _leg_started,
     "leg_done": _leg_done,
@@ -122,7 +128,11 @@ _RENDER = {
     "link_restored": lambda r: (NOTICE, "link restored"),
     "fdd_not_applicable": _not_applicable,
     "model_mismatch": _mismatch,
-    "fdd_paused": lambda r: (WARNING, "diagnosis paused: simulator too fast"),
+    "fdd_paused": lambda r: (
+        WARNING,
+        f"diagnosis paused: {_PAUSE_CAUSE.get(r.get('cause'), 'telemetry')}",
+    ),
+    "fdd_resumed": lambda r: (NOTICE, "diagnosis resumed"),
     "fdd_started": lambda r: (INFO, "diagnosis running"),
     "fdd_stopped": lambda r: (NOTICE, f"diagnosis stopped: {r.get('reason', '')}"),
     "pilot_override": lambda r: (WARNING, "pilot override: setpoints stopped"),

@@ -200,8 +200,10 @@ class Vehicle:
 
     # --- commands ------------------------------------------------------------------------
 
-    def command(self, command_id: int, *params: float, timeout_s: float = 1.5, retries: int = 3):
-        """COMMAND_LONG with up to 7 params; waits for COMMAND_ACK and raises unless accepted."""
+    def command(self, command_id: int, *params: float, timeout_s: float = 1.5, retries: int = 6):
+        """COMMAND_LONG with up to 7 params; waits for COMMAND_ACK and raises unless accepted.
+        Six tries: over a radio losing 25 % each way a command and its answer both arrive in 56 %
+        of tries, so three tries failed an arming or mode change in about 1 flight of 3."""
         values = [*params, *([0.0] * (7 - len(params)))]
         for attempt in range(retries):
             with self._lock:

@@ -34,10 +34,9 @@ def _fly(tmp_path, spec, seed, sitl_args, gcs_args):
 @pytest.mark.parametrize("seed", [1])
 def test_a_healthy_flight_over_a_bad_radio_raises_no_alarm(tmp_path, seed):
     """At 25 % loss each way a command and its acknowledgement both arrive in 56 % of tries:
-    connect's 3 tries (io/vehicle.py) fail a mode change or an arming in about 1 flight of 3
-    before take-off (exit 2, "no acknowledgement"). Such a flight is flown again (up to 3
-    times); none may raise an alarm."""
-    for attempt in range(3):
+    connect's 6 tries (io/vehicle.py) still fail one in 140 commands (exit 2, "no
+    acknowledgement" before take-off). Such a flight is flown again, once; none may alarm."""
+    for attempt in range(2):
         log_dir = tmp_path / f"flight{attempt}"
         code, stderr, gcs = _fly(log_dir, BAD_RADIO, seed + 10 * attempt, [],
                                  ["--mission", "fig1a"])  # fmt: skip
