@@ -10,11 +10,11 @@ The input is the commanded rotor PWM (dimensionless, zero-order hold between sam
 lag and the PWM saturation are inside the model, so the filter predicts with the code the SITL
 plant integrates (`model.state_derivative`, stepped exactly as `model.rk4_step` does).
 
-filterpy does the filtering: its Merwe scaled sigma points and weights, unscented transform and
-update. What is ours is how fast the same numbers are computed: `propagate_sigmas` pushes all 41
-sigma points through the model in one compiled call (filterpy would call a Python f(x) 41 times),
-the sigma points are built with one LAPACK call, the cross-covariance is one matrix product, and
-the IMU's h(x) is evaluated for all points at once. Tests hold each equal to filterpy's own.
+The filter is filterpy's: Merwe scaled sigma points and weights, its unscented transform,
+predict and update, computed on whole arrays by `core/unscented.py` (tests hold a cycle equal to
+filterpy's own UnscentedKalmanFilter). `propagate_sigmas` pushes all 41 sigma points through the
+model in one compiled call (filterpy would call a Python f(x) 41 times), and h(x) of every
+measurement is evaluated for all points at once.
 
 Bounds on w: the mean of w is projected onto [0, 1] after every predict and update (state
 clipping). Sigma points are left as drawn: the model is linear in w, so a sigma point slightly
@@ -30,15 +30,13 @@ predicted in several steps of at most `max_predict_step_s`.
 from __future__ import annotations
 
 import math
-import operator
 
 import numpy as np
-from filterpy.kalman import MerweScaledSigmaPoints, UnscentedKalmanFilter
 from numba import njit
-from scipy.linalg.lapack import dpotrf
 
 from qball_gcs.core import model
 from qball_gcs.core.params import VehicleParams
+from qball_gcs.core.unscented import SigmaPointFilter
 from qball_gcs.core.ukf_values import (
     ILOSS,
     N_FILTER,
@@ -104,12 +102,6 @@ def propagate_sigmas(sigmas, seg_dt_s, seg_pwm, consts, max_step_s):
 
 _PINNED_VAR = 1e-12  # variance of a loss pinned to 0 (kept positive for the Cholesky factor)
 
-# Measurement functions, called by filterpy once per sigma point: plain slicing is the fastest.
-_h_position = operator.itemgetter(slice(model.IX, model.IX + 3))
-_h_attitude = operator.itemgetter(slice(model.IPHI, model.IPHI + 3))
-_h_rates = operator.itemgetter(slice(model.IP, model.IP + 3))
-
-
 def _imu_of_sigmas(sigmas, thrust_per_kg):
     """Body rates and specific force of every sigma point, shape (n, 6).
 
@@ -122,72 +114,25 @@ def _imu_of_sigmas(sigmas, thrust_per_kg):
     return out
 
 
-class _RowsInOrder:
-    """An hx for filterpy's per-sigma-point loop that hands out precomputed rows.
-
-    filterpy's `update` calls hx once per row of `sigmas_f`, in order; computing all rows in one
-    array operation first is ~20x cheaper than a Python h(x) per point.
-    """
-
-    def __init__(self, rows):
-        self._rows = iter(rows)
-
-    def __call__(self, _sigma):
-        return next(self._rows)
+def _position_rows(sigmas, _thrust_per_kg):
+    return sigmas[:, model.IX : model.IX + 3]
 
 
-class _AllRows:
-    """h(x) of every sigma point at once: `rows_of(sigmas)` -> (n, dim_z)."""
-
-    def __init__(self, rows_of):
-        self.rows_of = rows_of
+def _attitude_rows(sigmas, _thrust_per_kg):
+    return sigmas[:, model.IPHI : model.IPHI + 3]
 
 
-class _VectorSigmaPoints(MerweScaledSigmaPoints):
-    """filterpy's Merwe points and weights; the points built in one array operation.
-
-    Same values as `MerweScaledSigmaPoints.sigma_points` (rows x, x + U_k, x - U_k with U the
-    upper Cholesky factor of (lambda + n) P), without its Python loop over the state.
-    """
-
-    def sigma_points(self, x, P):
-        n = self.n
-        lambda_ = self.alpha**2 * (n + self.kappa) - n
-        upper, info = dpotrf((lambda_ + n) * P, lower=0, clean=1)
-        if info != 0:
-            raise np.linalg.LinAlgError(f"covariance not positive definite (dpotrf info {info})")
-        sigmas = np.empty((2 * n + 1, n))
-        sigmas[0] = x
-        np.add(x, upper, out=sigmas[1 : n + 1])
-        np.subtract(x, upper, out=sigmas[n + 1 :])
-        return sigmas
+def _rate_rows(sigmas, _thrust_per_kg):
+    return sigmas[:, model.IP : model.IP + 3]
 
 
-class _BatchSigmaUKF(UnscentedKalmanFilter):
-    """filterpy's UKF with the sigma points propagated in one compiled call.
-
-    `predict(dt, seg_dt_s=..., seg_pwm=...)` hands the piecewise-constant input to
-    `compute_process_sigmas` through filterpy's own **fx_args channel. The cross-covariance is
-    the same sum as filterpy's, as one matrix product instead of a Python loop over the points.
-    """
-
-    def __init__(self, consts, max_step_s, **kwargs):
-        super().__init__(**kwargs)
-        self._consts = consts
-        self._max_step_s = max_step_s
-
-    def compute_process_sigmas(self, dt, fx=None, seg_dt_s=None, seg_pwm=None):
-        sigmas = self.points_fn.sigma_points(self.x, self.P)
-        self.sigmas_f = propagate_sigmas(sigmas, seg_dt_s, seg_pwm, self._consts, self._max_step_s)
-
-    def cross_variance(self, x, z, sigmas_f, sigmas_h):
-        dx = self.residual_x(sigmas_f, x)
-        dz = self.residual_z(sigmas_h, z)
-        return (dx * self.Wc[:, None]).T @ dz
-
-
-def _unused_fx(x, dt):  # filterpy requires an fx; ours is compute_process_sigmas
-    raise AssertionError("sigma points are propagated by propagate_sigmas")
+# h(x) of each measurement for all sigma points at once, (n, 20) -> (n, dim_z)
+_ROWS = {
+    "position": _position_rows,
+    "attitude": _attitude_rows,
+    "rates": _rate_rows,
+    "imu": _imu_of_sigmas,
+}
 
 
 class RotorLossEstimator:
@@ -211,18 +156,8 @@ class RotorLossEstimator:
         self._params = params
         self._consts = model.model_constants(params)
         self._thrust_per_kg = params.thrust_gain_n / params.mass_kg
-        points = _VectorSigmaPoints(
+        self._ukf = SigmaPointFilter(
             N_FILTER, alpha=self.tuning.alpha, beta=self.tuning.beta, kappa=self.tuning.kappa
-        )
-        self._ukf = _BatchSigmaUKF(
-            self._consts,
-            self.tuning.max_rk4_step_s,
-            dim_x=N_FILTER,
-            dim_z=3,
-            dt=0.01,
-            hx=_h_position,
-            fx=_unused_fx,
-            points=points,
         )
         x0 = np.zeros(N_FILTER)
         x0[:ILOSS] = model.hover_state(params) if state0 is None else np.asarray(state0, float)
@@ -236,6 +171,7 @@ class RotorLossEstimator:
             "rates": np.eye(3) * self.tuning.r_gyro_rad_s**2,
             "imu": np.diag([self.tuning.r_gyro_rad_s**2] * 3 + [self.tuning.r_accel_m_s2**2] * 3),
         }
+        self._r_stacked: dict[tuple[str, ...], np.ndarray] = {}
         self._t_s = float(t0_s)
         self._pwm: np.ndarray | None = None  # input in force from the filter time on
         self._pending: list[tuple[float, np.ndarray]] = []  # later inputs, by time
@@ -265,22 +201,22 @@ class RotorLossEstimator:
 
     def update_position(self, t_s: float, xyz_m) -> bool:
         """World position (3,) [m], paper frame."""
-        return self._measure("position", t_s, np.asarray(xyz_m, float), _h_position)
+        return self._measure("position", t_s, np.asarray(xyz_m, float))
 
     def update_attitude(self, t_s: float, euler_rad) -> bool:
         """Euler angles (phi, theta, psi) [rad], paper frame. Yaw is unwrapped to the estimate."""
         z = np.array(euler_rad, dtype=np.float64)
         psi_est = self._ukf.x[model.IPSI]
         z[2] = psi_est + math.remainder(z[2] - psi_est, 2.0 * math.pi)
-        return self._measure("attitude", t_s, z, _h_attitude)
+        return self._measure("attitude", t_s, z)
 
     def update_imu(self, t_s: float, rates_rad_s, specific_force_m_s2=None) -> bool:
         """Body rates (p, q, r) [rad/s] and optionally specific force (3,) [m/s^2], body frame."""
         rates = np.asarray(rates_rad_s, float)
         if specific_force_m_s2 is None:
-            return self._measure("imu", t_s, rates, _h_rates, r_key="rates")
+            return self._measure("imu", t_s, rates, "rates")
         z = np.concatenate([rates, np.asarray(specific_force_m_s2, float)])
-        return self._measure("imu", t_s, z, None)
+        return self._measure("imu", t_s, z, "imu")
 
     def update_stacked(
         self,
@@ -322,24 +258,23 @@ class RotorLossEstimator:
         kept = [p for p in parts if self._admit(p[0], t_s, not_before)]
         if not kept:
             return False
-        thrust_per_kg = self._thrust_per_kg
-        getters = {
-            "position": lambda s: s[:, model.IX : model.IX + 3],
-            "attitude": lambda s: s[:, model.IPHI : model.IPHI + 3],
-            "rates": lambda s: s[:, model.IP : model.IP + 3],
-            "imu": lambda s: _imu_of_sigmas(s, thrust_per_kg),
-        }
-        used = [getters[key] for _, _, key in kept]
+        keys = tuple(key for _, _, key in kept)
         z = np.concatenate([p[1] for p in kept])
-        r = np.zeros((len(z), len(z)))
-        i = 0
-        for _, part, key in kept:
-            n = len(part)
-            r[i : i + n, i : i + n] = self._r[key]
-            i += n
-        rows = _AllRows(lambda sigmas: np.hstack([get(sigmas) for get in used]))
-        self._apply("stacked", t_s, z, r, rows)
+        self._apply("stacked", t_s, z, self._stacked_r(keys), keys)
         return True
+
+    def _stacked_r(self, keys: tuple[str, ...]) -> np.ndarray:
+        """Block-diagonal R of the stacked parts `keys`, built once per combination."""
+        r = self._r_stacked.get(keys)
+        if r is None:
+            blocks = [self._r[key] for key in keys]
+            size = sum(len(b) for b in blocks)
+            r, i = np.zeros((size, size)), 0
+            for block in blocks:
+                r[i : i + len(block), i : i + len(block)] = block
+                i += len(block)
+            self._r_stacked[keys] = r
+        return r
 
     def isolate(self, rotor: int) -> None:
         """From now on only `rotor` (1..4) may have lost effectiveness: the single-fault
@@ -426,27 +361,29 @@ class RotorLossEstimator:
         self._accepted += 1
         return True
 
-    def _measure(self, stream, t_s, z, hx, r_key=None) -> bool:
-        """Predict to `t_s` and update with `z`; hx None means the IMU with specific force."""
+    def _measure(self, stream, t_s, z, key=None) -> bool:
+        """Predict to `t_s` and update with `z`, measured as `key` of _ROWS (default: stream)."""
         t_s = float(t_s)
         if not (self._finite(z, t_s) and self._admit(stream, t_s, self._t_s)):
             return False
-        if hx is None:
-            hx = _AllRows(lambda sigmas: _imu_of_sigmas(sigmas, self._thrust_per_kg))
-        self._apply(stream, t_s, z, self._r[r_key or stream], hx)
+        key = key or stream
+        self._apply(stream, t_s, z, self._r[key], (key,))
         return True
 
-    def _apply(self, nis_key, t_s, z, r, hx) -> None:
-        """Predict to `t_s`, update with `z` (noise `r`); hx per sigma point or `_AllRows`."""
+    def _apply(self, nis_key, t_s, z, r, keys: tuple[str, ...]) -> None:
+        """Predict to `t_s`, update with `z` (noise `r`), measured as the _ROWS `keys`, stacked."""
         ukf = self._ukf
         x_before = ukf.x.copy()
         try:
             self._predict_to(t_s)
             if not self._sigmas_fresh:  # a second update at the same time, or x was clipped
-                ukf.sigmas_f = ukf.points_fn.sigma_points(ukf.x, ukf.P)
-            if isinstance(hx, _AllRows):
-                hx = _RowsInOrder(hx.rows_of(ukf.sigmas_f))
-            ukf.update(z, R=r, hx=hx)
+                ukf.sigmas_f = ukf.draw()
+            sigmas, k = ukf.sigmas_f, self._thrust_per_kg
+            if len(keys) == 1:
+                rows = _ROWS[keys[0]](sigmas, k)
+            else:
+                rows = np.hstack([_ROWS[key](sigmas, k) for key in keys])
+            ukf.update(z, r, rows)
             if not np.all(np.isfinite(ukf.x)):
                 raise np.linalg.LinAlgError("non-finite state after update")
         except np.linalg.LinAlgError:
@@ -505,9 +442,10 @@ class RotorLossEstimator:
         # in whole milliseconds give intervals that differ in the last bits)
         if self._q_dt_s is None or abs(dt - self._q_dt_s) > 1e-9:
             self._q, self._q_dt_s = np.diag(self._q_density * dt), dt
-        ukf.Q = self._q
-        ukf.predict(dt=dt, seg_dt_s=np.array(seg_dt), seg_pwm=np.array(seg_pwm))
-        # filterpy redraws sigmas_f from the prior; they stay valid unless the clip moved x
+        propagated = propagate_sigmas(ukf.draw(), np.array(seg_dt), np.array(seg_pwm),
+                                      self._consts, self.tuning.max_rk4_step_s)  # fmt: skip
+        ukf.predict(propagated, self._q)
+        # predict redraws sigmas_f from the prior; they stay valid unless the clip moved x
         self._sigmas_fresh = not self._constrain()
 
     def _constrain(self) -> bool:

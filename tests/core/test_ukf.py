@@ -8,7 +8,7 @@ from filterpy.kalman import MerweScaledSigmaPoints, UnscentedKalmanFilter
 from pydantic import ValidationError
 from scipy.stats import chi2
 
-from qball_gcs.core import model
+from qball_gcs.core import model, unscented
 from qball_gcs.core import ukf as ukf_mod
 from qball_gcs.core.ukf import RotorLossEstimator, UkfTuning
 
@@ -38,26 +38,49 @@ def run_filter(vehicle, samples, tuning=None, state0=None, loss0=None):
 # ---- the fast parts are the same maths as filterpy's and the model's -------------------------
 
 
-def test_vector_sigma_points_equal_filterpy():
+def test_sigma_points_and_weights_equal_filterpy():
     rng = np.random.default_rng(0)
     x, cov = rng.normal(size=20), _random_cov(rng, 20)
-    ours = ukf_mod._VectorSigmaPoints(20, alpha=0.5, beta=2.0, kappa=0.0)
     theirs = MerweScaledSigmaPoints(20, alpha=0.5, beta=2.0, kappa=0.0)
-    np.testing.assert_allclose(ours.sigma_points(x, cov), theirs.sigma_points(x, cov), atol=1e-12)
-    np.testing.assert_array_equal(ours.Wm, theirs.Wm)
+    wm, wc, scale = unscented.merwe_weights(20, 0.5, 2.0, 0.0)
+    np.testing.assert_array_equal(wm, theirs.Wm)
+    np.testing.assert_array_equal(wc, theirs.Wc)
+    ours = unscented.merwe_sigma_points(x, cov, scale)
+    np.testing.assert_allclose(ours, theirs.sigma_points(x, cov), atol=1e-12)
 
 
-def test_cross_variance_equals_filterpy():
+def test_a_predict_and_update_equal_filterpys_filter():
+    """One predict and one update through a nonlinear f and h: the same x, P, innovation and
+    inverse innovation covariance as filterpy's UnscentedKalmanFilter, which calls f and h per
+    sigma point."""
     rng = np.random.default_rng(1)
-    points = MerweScaledSigmaPoints(20, alpha=0.5, beta=2.0, kappa=0.0)
-    kw = dict(dim_x=20, dim_z=3, dt=0.01, hx=None, fx=None, points=points)
-    ours = ukf_mod._BatchSigmaUKF(np.zeros(10), 0.01, **kw)
-    theirs = UnscentedKalmanFilter(**kw)
-    sf, sh = rng.normal(size=(41, 20)), rng.normal(size=(41, 3))
-    x, z = rng.normal(size=20), rng.normal(size=3)
-    np.testing.assert_allclose(
-        ours.cross_variance(x, z, sf, sh), theirs.cross_variance(x, z, sf, sh), atol=1e-12
-    )
+    n, m = 20, 6
+
+    def fx(x, dt):
+        return x + dt * np.sin(x) * np.roll(x, 1)
+
+    def hx(x):
+        return np.array([x[0], x[3] ** 2, np.cos(x[7]), x[1] * x[2], x[12], x[16] + x[19]])
+
+    x0, p0, q, r = rng.normal(size=n), _random_cov(rng, n), _random_cov(rng, n), _random_cov(rng, m)
+    z = rng.normal(size=m)
+    points = MerweScaledSigmaPoints(n, alpha=0.5, beta=2.0, kappa=0.0)
+    theirs = UnscentedKalmanFilter(dim_x=n, dim_z=m, dt=0.1, hx=hx, fx=fx, points=points)
+    theirs.x, theirs.P, theirs.Q = x0.copy(), p0.copy(), q
+    theirs.predict()
+    theirs.update(z, R=r)
+    ours = unscented.SigmaPointFilter(n, alpha=0.5, beta=2.0, kappa=0.0)
+    ours.x, ours.P = x0.copy(), p0.copy()
+    ours.predict(np.array([fx(s, 0.1) for s in ours.draw()]), q)
+    ours.update(z, r, np.array([hx(s) for s in ours.sigmas_f]))
+    for name in ("x", "P", "y", "SI"):
+        np.testing.assert_allclose(getattr(ours, name), getattr(theirs, name), rtol=1e-10,
+                                   atol=1e-12, err_msg=name)  # fmt: skip
+
+
+def test_a_covariance_that_is_not_positive_definite_raises():
+    with pytest.raises(np.linalg.LinAlgError):
+        unscented.merwe_sigma_points(np.zeros(3), -np.eye(3), 1.0)
 
 
 def test_sigma_propagation_is_the_model_step_by_step(vehicle):
