@@ -5,16 +5,20 @@ The formulas, weights and order of operations are filterpy's (`MerweScaledSigmaP
 `unscented_transform`, `UnscentedKalmanFilter.predict` / `update` with the default mean and
 residual); tests hold a full cycle equal to filterpy's own filter. What differs is the cost: the
 caller hands over the propagated points and the measurement rows as arrays (filterpy calls f(x)
-and h(x) once per point and stacks a Python list), the points are built with one LAPACK call,
-and nothing is copied for bookkeeping (filterpy keeps x_prior, P_prior, x_post, P_post and a
-deep copy of z on every step). At 50 updates a second that bookkeeping cost about as much as
-the arithmetic.
+and h(x) once per point and stacks a Python list), each step is a few compiled loops over 20 x
+20 matrices (a numpy call on matrices this small costs more in dispatch than in arithmetic), and
+nothing is copied for bookkeeping (filterpy keeps x_prior, P_prior, x_post, P_post and a deep
+copy of z on every step). The covariances are symmetric positive definite: the Cholesky factor
+builds the sigma points and inverts the innovation covariance, and a factor that fails raises
+numpy's LinAlgError, as filterpy's would.
 """
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
-from scipy.linalg.lapack import dpotrf
+from numba import njit
 
 
 def merwe_weights(n: int, alpha: float, beta: float, kappa: float):
@@ -27,30 +31,121 @@ def merwe_weights(n: int, alpha: float, beta: float, kappa: float):
     return wm, wc, lambda_ + n
 
 
+@njit(cache=True)
+def _cholesky_lower(a):
+    """(L, ok): L lower triangular with L L^T = a; ok False when a is not positive definite."""
+    n = a.shape[0]
+    low = np.zeros((n, n))
+    for j in range(n):
+        d = a[j, j]
+        for k in range(j):
+            d -= low[j, k] * low[j, k]
+        if not d > 0.0:
+            return low, False
+        d = math.sqrt(d)
+        low[j, j] = d
+        for i in range(j + 1, n):
+            t = a[i, j]
+            for k in range(j):
+                t -= low[i, k] * low[j, k]
+            low[i, j] = t / d
+    return low, True
+
+
+@njit(cache=True)
+def _sigma_points(x, P, scale):
+    """(sigmas, ok) of merwe_sigma_points; U's row k is L's column k."""
+    n = x.shape[0]
+    low, ok = _cholesky_lower(scale * P)
+    sigmas = np.empty((2 * n + 1, n))
+    sigmas[0] = x
+    for k in range(n):
+        for j in range(n):
+            sigmas[1 + k, j] = x[j] + low[j, k]
+            sigmas[1 + n + k, j] = x[j] - low[j, k]
+    return sigmas, ok
+
+
+@njit(cache=True)
+def _transform(sigmas, wm, wc, noise_cov):
+    """(mean, cov, residuals) of unscented_transform, in loops (the matrices are small)."""
+    n_points, n = sigmas.shape
+    mean = np.zeros(n)
+    for k in range(n_points):
+        for i in range(n):
+            mean[i] += wm[k] * sigmas[k, i]
+    residuals = sigmas - mean
+    cov = noise_cov.copy()
+    for i in range(n):
+        for j in range(i, n):
+            acc = 0.0
+            for k in range(n_points):
+                acc += residuals[k, i] * (wc[k] * residuals[k, j])
+            cov[i, j] += acc
+            if j != i:
+                cov[j, i] += acc
+    return mean, cov, residuals
+
+
+@njit(cache=True)
+def _spd_inverse(a):
+    """(a^-1, ok) of a symmetric positive definite a, from its Cholesky factor."""
+    n = a.shape[0]
+    low, ok = _cholesky_lower(a)
+    inv_low = np.zeros((n, n))  # L^-1, lower triangular, by forward substitution
+    if not ok:
+        return inv_low, False
+    for j in range(n):
+        inv_low[j, j] = 1.0 / low[j, j]
+        for i in range(j + 1, n):
+            t = 0.0
+            for k in range(j, i):
+                t -= low[i, k] * inv_low[k, j]
+            inv_low[i, j] = t / low[i, i]
+    out = np.empty((n, n))  # a^-1 = L^-T L^-1
+    for i in range(n):
+        for j in range(i, n):
+            acc = 0.0
+            for k in range(j, n):
+                acc += inv_low[k, i] * inv_low[k, j]
+            out[i, j] = acc
+            out[j, i] = acc
+    return out, True
+
+
+@njit(cache=True)
+def _update(x, P, sigmas_f, wm, wc, z, R, rows):
+    """(x, P, y, SI, ok) of the Kalman update: x + K y, P - K S K^T, K = Pxz S^-1."""
+    n, m = x.shape[0], z.shape[0]
+    zp, S, dz = _transform(rows, wm, wc, R)
+    SI, ok = _spd_inverse(S)
+    pxz = np.zeros((n, m))
+    for k in range(sigmas_f.shape[0]):
+        for i in range(n):
+            dx = (sigmas_f[k, i] - x[i]) * wc[k]
+            for j in range(m):
+                pxz[i, j] += dx * dz[k, j]
+    K = pxz @ SI
+    y = z - zp
+    x_new = x + K @ y
+    P_new = P - K @ (S @ K.T)
+    return x_new, P_new, y, SI, ok
+
+
 def merwe_sigma_points(x: np.ndarray, P: np.ndarray, scale: float) -> np.ndarray:
     """Rows x, x + U_k, x - U_k, with U the upper Cholesky factor of scale * P; shape (2n+1, n).
 
     Raises numpy's LinAlgError when P is not positive definite."""
-    n = x.shape[0]
-    upper, info = dpotrf(scale * P, lower=0, clean=1)
-    if info != 0:
-        raise np.linalg.LinAlgError(f"covariance not positive definite (dpotrf info {info})")
-    sigmas = np.empty((2 * n + 1, n))
-    sigmas[0] = x
-    np.add(x, upper, out=sigmas[1 : n + 1])
-    np.subtract(x, upper, out=sigmas[n + 1 :])
+    sigmas, ok = _sigma_points(x, P, scale)
+    if not ok:
+        raise np.linalg.LinAlgError("covariance not positive definite")
     return sigmas
 
 
 def unscented_transform(sigmas, wm, wc, noise_cov):
-    """Weighted mean and covariance of the rows of `sigmas`, plus `noise_cov`; also the
-    residuals (s_k - mean), which the cross-covariance reuses."""
-    mean = wm @ sigmas
-    residuals = sigmas - mean
-    # = residuals^T diag(wc) residuals, without building the diagonal: the same products
-    cov = residuals.T @ (wc[:, None] * residuals)
-    cov += noise_cov
-    return mean, cov, residuals
+    """Weighted mean and covariance of the rows of `sigmas`, plus `noise_cov`."""
+    mean, cov, _ = _transform(sigmas, wm, wc, noise_cov)
+    return mean, cov
 
 
 class SigmaPointFilter:
@@ -77,17 +172,13 @@ class SigmaPointFilter:
 
     def predict(self, propagated: np.ndarray, Q: np.ndarray) -> None:
         """The prior from the propagated points and process noise Q; redraws `sigmas_f`."""
-        self.x, self.P, _ = unscented_transform(propagated, self.Wm, self.Wc, Q)
+        self.x, self.P, _ = _transform(propagated, self.Wm, self.Wc, Q)
         self.sigmas_f = self.draw()
 
     def update(self, z: np.ndarray, R: np.ndarray, rows: np.ndarray) -> None:
         """The posterior given measurement z (noise R); `rows` is h(sigmas_f), shape (2n+1, m)."""
-        zp, S, dz = unscented_transform(rows, self.Wm, self.Wc, R)
-        SI = np.linalg.inv(S)
-        # cross-covariance sum_k wc_k (x_k - x)(z_k - zp)^T, as one product
-        pxz = ((self.sigmas_f - self.x) * self.Wc[:, None]).T @ dz
-        K = pxz @ SI
-        self.y = z - zp
-        self.x = self.x + K @ self.y
-        self.P = self.P - K @ (S @ K.T)
+        x, P, y, SI, ok = _update(self.x, self.P, self.sigmas_f, self.Wm, self.Wc, z, R, rows)
+        if not ok:
+            raise np.linalg.LinAlgError("innovation covariance not positive definite")
+        self.x, self.P, self.y = x, P, y
         self.SI = SI
