@@ -36,7 +36,6 @@ from numba import njit
 
 from qball_gcs.core import model
 from qball_gcs.core.params import VehicleParams
-from qball_gcs.core.unscented import SigmaPointFilter
 from qball_gcs.core.ukf_values import (
     ILOSS,
     N_FILTER,
@@ -47,6 +46,7 @@ from qball_gcs.core.ukf_values import (
     StreamStatus,
     UkfTuning,
 )
+from qball_gcs.core.unscented import SigmaPointFilter
 
 __all__ = [
     "ILOSS",
