@@ -102,6 +102,7 @@ def propagate_sigmas(sigmas, seg_dt_s, seg_pwm, consts, max_step_s):
 
 _PINNED_VAR = 1e-12  # variance of a loss pinned to 0 (kept positive for the Cholesky factor)
 
+
 def _imu_of_sigmas(sigmas, thrust_per_kg):
     """Body rates and specific force of every sigma point, shape (n, 6).
 
