@@ -2,10 +2,12 @@
 and the simulated Qball-X4 on one virtual clock, no sockets, no threads.
 
 The same FlightMachine (qball_gcs/flight/machine.py) and FaultPipeline (qball_gcs/core/fdd) as
-`qball-gcs connect`; the same plant, onboard controller and sensors as `qball-sitl`. Telemetry is
-built by qball-sitl's own MAVLink message builders and decoded by qball-gcs's codec, as over a
-link, at the SITL's stream rates. A flight is deterministic for its seed, and runs many times
-faster than real time, so it suits tests and fault campaigns.
+`qball-gcs connect`; the same plant, onboard controller and sensors as `qball-sitl`. Telemetry
+comes at the SITL's stream rates as the samples qball-gcs's codec decodes from qball-sitl's
+MAVLink messages (`sitl.vehicle.samples`, the same values without the message objects; with
+`mavlink_telemetry=True`, through the builders and the codec themselves). A flight is
+deterministic for its seed, and runs many times faster than real time, so it suits tests and
+fault campaigns.
 """
 
 from __future__ import annotations
@@ -27,6 +29,7 @@ from sitl.plant.faults import ScheduledFault
 from sitl.plant.options import onboard_vehicle
 from sitl.plant.sensors import SensorNoise, SensorReadings
 from sitl.plant.simulation import Simulation
+from sitl.vehicle import samples as direct
 from sitl.vehicle import telemetry
 
 TICK_S = 0.02  # the executor's poll period, vehicle time
@@ -55,8 +58,11 @@ class FlightResult:
 class _LockstepVehicle:
     """The simulated vehicle as the machine sees it: actions in, ticks and samples out."""
 
-    def __init__(self, sim: Simulation, config: VehicleConfig, rate_hz: float):
+    def __init__(
+        self, sim: Simulation, config: VehicleConfig, rate_hz: float, *, mavlink: bool = False
+    ):
         self.sim = sim
+        self.mavlink = mavlink  # build and decode every message, as over a link
         self.config = config
         self.rate_hz = rate_hz
         self.codec = TelemetryCodec()
@@ -93,9 +99,14 @@ class _LockstepVehicle:
                 readings = readings or self.sim.sensors()
                 if name == "local_position_ned":
                     self.position = readings
-                sample = self.codec.decode(getattr(telemetry, name)(self.context, readings))
-                if sample is not None:
-                    due.append(sample)
+                if self.mavlink:
+                    sample = self.codec.decode(getattr(telemetry, name)(self.context, readings))
+                    if sample is not None:
+                        due.append(sample)
+                elif name == "servo_output_raw":
+                    due.append(direct.servo_output_raw(self.context.vehicle, readings))
+                else:
+                    due.append(getattr(direct, name)(readings))
         if t_s + 1e-9 >= self._next_s["status"]:
             self._next_s["status"] += 1.0 / _STATUS_HZ
             due.append(VehicleStatusSample(t_s, self.sim.armed, "px4", "quadrotor", 0))
@@ -174,17 +185,19 @@ def fly_mission(
     seed: int = 0,
     noise: SensorNoise | None = None,
     pipeline: FaultPipeline | None = None,
+    mavlink_telemetry: bool = False,
 ) -> FlightResult:
     """Fly `mission` from the ground at the origin to landing; `config` is what qball-gcs plans
     and diagnoses with, `plant` what is simulated (the same unless given: a model mismatch;
     its `[plant]` table, if any, picks the physics and the wind, as for qball-sitl).
     `pipeline` is the fault pipeline to diagnose with (default: a new one for `config`), given
-    by a caller that reads it afterwards (its estimates, its monitor)."""
+    by a caller that reads it afterwards (its estimates, its monitor). `mavlink_telemetry`
+    builds and decodes every telemetry message as over a link: slower, the same samples."""
     plant = plant or config
     onboard = onboard_vehicle(plant.vehicle, plant.plant)  # a [plant] table: its own physics
     sim = Simulation(onboard, seed=seed, noise=noise, plant=plant.plant)
     sim.schedule_faults(faults)
-    vehicle = _LockstepVehicle(sim, plant, mission.stream_rate_hz)
+    vehicle = _LockstepVehicle(sim, plant, mission.stream_rate_hz, mavlink=mavlink_telemetry)
     diagnosis = mission.faults.enabled
     machine = fm.FlightMachine(mission, config.vehicle, diagnosis=diagnosis)
     if diagnosis and pipeline is None:

@@ -57,3 +57,15 @@ def test_a_flight_is_deterministic_for_its_seed():
     assert first.events == again.events
     other = fly_mission(mission, config, seed=8)
     assert other.legs[0].error_m != first.legs[0].error_m
+
+
+def test_the_direct_telemetry_flies_as_the_mavlink_messages_do():
+    """The lockstep flight's samples straight from the readings (sitl.vehicle.samples) against
+    every message built and decoded as over a link: the same flight, event for event."""
+    mission, config = load_mission("fig2")
+    faults = [ScheduledFault(31.5, 2, 0.4)]
+    direct, mavlink = (fly_mission(mission, config, faults=faults, seed=4, mavlink_telemetry=m)
+                       for m in (False, True))  # fmt: skip
+    assert direct.named("fault_identified")  # diagnosis ran and acted
+    assert direct.events == mavlink.events
+    assert direct.t_end_s == mavlink.t_end_s
