@@ -63,8 +63,21 @@ class AxisReference:
         return decay * (p + q * tau)
 
     def derivatives(self, t_s: float) -> tuple[float, ...]:
-        """(F, F', F'', F''', F'''') at t_s."""
-        return tuple(self.derivative(t_s, order) for order in range(N_DERIVATIVES))
+        """(F, F', F'', F''', F'''') at t_s: `derivative` of each order, sharing one exp (the
+        same operations, so the same numbers; a streamed setpoint needs them 50 times a
+        second)."""
+        t_s = max(t_s, 0.0)
+        w, v0 = self.omega_rad_s, self.start_rate
+        distance = self.target - self.start
+        tau = w * t_s
+        decay = math.exp(-tau)
+        out = [self.target - decay * ((1.0 + tau) * distance - v0 * t_s)]
+        w_d = w * distance
+        for order in range(1, N_DERIVATIVES):
+            scale = (-1.0 if order % 2 else 1.0) * w ** (order - 1)
+            p, q = scale * (w_d * (order - 1) - order * v0), scale * (v0 - w_d)
+            out.append(decay * (p + q * tau))
+        return tuple(out)
 
 
 @dataclass(frozen=True, slots=True)
@@ -129,6 +142,5 @@ class Trajectory:
 
     def at(self, t_s: float) -> TrajectorySample:
         """The reference and its derivatives at t_s seconds after the trajectory's start."""
-        rows = [axis.derivatives(t_s) for axis in self.axes]
-        by_order = tuple(tuple(row[order] for row in rows) for order in range(N_DERIVATIVES))
+        by_order = zip(*(axis.derivatives(t_s) for axis in self.axes), strict=True)
         return TrajectorySample(t_s, *by_order)  # type: ignore[arg-type]

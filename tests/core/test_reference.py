@@ -97,3 +97,10 @@ def test_before_start_is_the_start():
 def test_rejects_non_positive_settling_time():
     with pytest.raises(ValueError):
         Trajectory.between((0, 0, 0, 0), (1, 0, 0, 0), 0.0)
+
+
+@settings(max_examples=200, deadline=None)
+@given(target=finite, start=finite, rate=finite, omega=omegas, t=st.floats(-1.0, 20.0))
+def test_all_derivatives_at_once_are_each_derivative_to_the_bit(target, start, rate, omega, t):
+    ref = AxisReference(target=target, start=start, start_rate=rate, omega_rad_s=omega)
+    assert ref.derivatives(t) == tuple(ref.derivative(t, order) for order in range(5))
