@@ -103,37 +103,50 @@ def propagate_sigmas(sigmas, seg_dt_s, seg_pwm, consts, max_step_s):
 _PINNED_VAR = 1e-12  # variance of a loss pinned to 0 (kept positive for the Cholesky factor)
 
 
-def _imu_of_sigmas(sigmas, thrust_per_kg):
-    """Body rates and specific force of every sigma point, shape (n, 6).
+# What each measurement reads of a filter state, column by column: a state index, or one of
+# _ZERO, _THRUST (the specific force along body z). Without drag the specific force is thrust /
+# mass along body z: K sum((1 - w_i) m_i) / m.
+_ZERO, _THRUST = -1, -2
+_COLUMNS = {
+    "position": (model.IX, model.IX + 1, model.IX + 2),
+    "attitude": (model.IPHI, model.IPHI + 1, model.IPHI + 2),
+    "rates": (model.IP, model.IP + 1, model.IP + 2),
+    "imu": (model.IP, model.IP + 1, model.IP + 2, _ZERO, _ZERO, _THRUST),
+}
 
-    Without drag the specific force is thrust / mass along body z: K sum((1 - w_i) m_i) / m.
-    """
-    out = np.zeros((sigmas.shape[0], 6))
-    out[:, 0:3] = sigmas[:, model.IP : model.IP + 3]
-    motors, loss = sigmas[:, model.IMOTOR : ILOSS], sigmas[:, ILOSS:]
-    out[:, 5] = thrust_per_kg * np.sum((1.0 - loss) * motors, axis=1)
+
+@njit(cache=True)
+def measurement_rows(sigmas, columns, thrust_per_kg):
+    """h(x) of every sigma point (rows of `sigmas`), shape (n, len(columns)); see _COLUMNS."""
+    out = np.zeros((sigmas.shape[0], columns.shape[0]))
+    for k in range(sigmas.shape[0]):
+        for j in range(columns.shape[0]):
+            c = columns[j]
+            if c >= 0:
+                out[k, j] = sigmas[k, c]
+            elif c == _THRUST:
+                total = 0.0
+                for i in range(N_LOSS):
+                    total += (1.0 - sigmas[k, ILOSS + i]) * sigmas[k, model.IMOTOR + i]
+                out[k, j] = thrust_per_kg * total
     return out
 
 
-def _position_rows(sigmas, _thrust_per_kg):
-    return sigmas[:, model.IX : model.IX + 3]
+def _imu_of_sigmas(sigmas, thrust_per_kg):
+    """Body rates and specific force of every sigma point, shape (n, 6)."""
+    return measurement_rows(sigmas, np.array(_COLUMNS["imu"]), thrust_per_kg)
 
 
-def _attitude_rows(sigmas, _thrust_per_kg):
-    return sigmas[:, model.IPHI : model.IPHI + 3]
-
-
-def _rate_rows(sigmas, _thrust_per_kg):
-    return sigmas[:, model.IP : model.IP + 3]
-
-
-# h(x) of each measurement for all sigma points at once, (n, 20) -> (n, dim_z)
-_ROWS = {
-    "position": _position_rows,
-    "attitude": _attitude_rows,
-    "rates": _rate_rows,
-    "imu": _imu_of_sigmas,
-}
+@njit(cache=True)
+def _clip_unit(x, start):
+    """Project x[start:] onto [0, 1] in place; True if that moved anything."""
+    moved = False
+    for i in range(start, x.shape[0]):
+        if x[i] < 0.0:
+            x[i], moved = 0.0, True
+        elif x[i] > 1.0:
+            x[i], moved = 1.0, True
+    return moved
 
 
 class RotorLossEstimator:
@@ -172,7 +185,7 @@ class RotorLossEstimator:
             "rates": np.eye(3) * self.tuning.r_gyro_rad_s**2,
             "imu": np.diag([self.tuning.r_gyro_rad_s**2] * 3 + [self.tuning.r_accel_m_s2**2] * 3),
         }
-        self._r_stacked: dict[tuple[str, ...], np.ndarray] = {}
+        self._stacked_parts: dict[tuple[str, ...], tuple[np.ndarray, np.ndarray]] = {}
         self._t_s = float(t0_s)
         self._pwm: np.ndarray | None = None  # input in force from the filter time on
         self._pending: list[tuple[float, np.ndarray]] = []  # later inputs, by time
@@ -261,21 +274,23 @@ class RotorLossEstimator:
             return False
         keys = tuple(key for _, _, key in kept)
         z = np.concatenate([p[1] for p in kept])
-        self._apply("stacked", t_s, z, self._stacked_r(keys), keys)
+        self._apply("stacked", t_s, z, keys)
         return True
 
-    def _stacked_r(self, keys: tuple[str, ...]) -> np.ndarray:
-        """Block-diagonal R of the stacked parts `keys`, built once per combination."""
-        r = self._r_stacked.get(keys)
-        if r is None:
+    def _stacked(self, keys: tuple[str, ...]) -> tuple[np.ndarray, np.ndarray]:
+        """Block-diagonal R and the columns of h of the stacked parts `keys`, built once per
+        combination."""
+        found = self._stacked_parts.get(keys)
+        if found is None:
             blocks = [self._r[key] for key in keys]
             size = sum(len(b) for b in blocks)
             r, i = np.zeros((size, size)), 0
             for block in blocks:
                 r[i : i + len(block), i : i + len(block)] = block
                 i += len(block)
-            self._r_stacked[keys] = r
-        return r
+            columns = np.array([c for key in keys for c in _COLUMNS[key]], dtype=np.int64)
+            found = self._stacked_parts[keys] = (r, columns)
+        return found
 
     def isolate(self, rotor: int) -> None:
         """From now on only `rotor` (1..4) may have lost effectiveness: the single-fault
@@ -363,28 +378,24 @@ class RotorLossEstimator:
         return True
 
     def _measure(self, stream, t_s, z, key=None) -> bool:
-        """Predict to `t_s` and update with `z`, measured as `key` of _ROWS (default: stream)."""
+        """Predict to `t_s` and update with `z`, measured as `key` of _COLUMNS (default: the
+        stream)."""
         t_s = float(t_s)
         if not (self._finite(z, t_s) and self._admit(stream, t_s, self._t_s)):
             return False
-        key = key or stream
-        self._apply(stream, t_s, z, self._r[key], (key,))
+        self._apply(stream, t_s, z, (key or stream,))
         return True
 
-    def _apply(self, nis_key, t_s, z, r, keys: tuple[str, ...]) -> None:
-        """Predict to `t_s`, update with `z` (noise `r`), measured as the _ROWS `keys`, stacked."""
+    def _apply(self, nis_key, t_s, z, keys: tuple[str, ...]) -> None:
+        """Predict to `t_s`, update with `z`, measured as the _COLUMNS `keys`, stacked."""
         ukf = self._ukf
         x_before = ukf.x.copy()
         try:
             self._predict_to(t_s)
             if not self._sigmas_fresh:  # a second update at the same time, or x was clipped
                 ukf.sigmas_f = ukf.draw()
-            sigmas, k = ukf.sigmas_f, self._thrust_per_kg
-            if len(keys) == 1:
-                rows = _ROWS[keys[0]](sigmas, k)
-            else:
-                rows = np.hstack([_ROWS[key](sigmas, k) for key in keys])
-            ukf.update(z, r, rows)
+            r, columns = self._stacked(keys)
+            ukf.update(z, r, measurement_rows(ukf.sigmas_f, columns, self._thrust_per_kg))
             if not np.all(np.isfinite(ukf.x)):
                 raise np.linalg.LinAlgError("non-finite state after update")
         except np.linalg.LinAlgError:
@@ -451,8 +462,4 @@ class RotorLossEstimator:
 
     def _constrain(self) -> bool:
         """Project the mean of w onto [0, 1]; True if that moved it."""
-        loss = self._ukf.x[ILOSS:]
-        if loss.min() >= 0.0 and loss.max() <= 1.0:
-            return False
-        np.clip(loss, 0.0, 1.0, out=loss)
-        return True
+        return _clip_unit(self._ukf.x, ILOSS)

@@ -88,16 +88,25 @@ def read_sensors(
     noise: SensorNoise,
     rng: np.random.Generator,
 ) -> SensorReadings:
-    """Noisy readings of a paper-frame true state, converted to NED / FRD."""
-    n = rng.standard_normal(15)
-    x, y, z = state[qmodel.IX : qmodel.IZ + 1] + noise.position_m * n[0:3]
-    vx, vy, vz = state[qmodel.IVX : qmodel.IVZ + 1] + noise.velocity_m_s * n[3:6]
-    phi, theta, psi = state[qmodel.IPHI : qmodel.IPSI + 1] + noise.attitude_rad * n[6:9]
-    p, q, r = state[qmodel.IP : qmodel.IR + 1] + noise.gyro_rad_s * n[9:12]
-    fx, fy, fz = force_body + noise.accel_m_s2 * n[12:15]
+    """Noisy readings of a paper-frame true state, converted to NED / FRD.
+
+    On Python floats: element by element the same operations as on the arrays, at a fraction
+    of the cost of numpy calls on 3-vectors (the lockstep flight reads them 50 times a second).
+    """
+    n = rng.standard_normal(15).tolist()
+    s = state.tolist()
+    f = [float(v) for v in force_body]
+    sp, sv, sa, sg, sf = (noise.position_m, noise.velocity_m_s, noise.attitude_rad,
+                          noise.gyro_rad_s, noise.accel_m_s2)  # fmt: skip
+    ix, iv, ia, ir = qmodel.IX, qmodel.IVX, qmodel.IPHI, qmodel.IP
+    x, y, z = (s[ix + i] + sp * n[i] for i in range(3))
+    vx, vy, vz = (s[iv + i] + sv * n[3 + i] for i in range(3))
+    phi, theta, psi = (s[ia + i] + sa * n[6 + i] for i in range(3))
+    p, q, r = (s[ir + i] + sg * n[9 + i] for i in range(3))
+    fx, fy, fz = (f[i] + sf * n[12 + i] for i in range(3))
     roll, pitch, yaw = frames.euler_ned_from_paper(phi, theta, psi)
     yaw = (yaw + math.pi) % (2.0 * math.pi) - math.pi
-    motors = state[qmodel.IMOTOR : qmodel.IMOTOR + 4]
+    motors = s[qmodel.IMOTOR : qmodel.IMOTOR + 4]
     return SensorReadings(
         t_s=float(t_s),
         position_ned_m=_floats(frames.ned_from_paper(x, y, z)),
