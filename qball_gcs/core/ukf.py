@@ -138,6 +138,20 @@ def _imu_of_sigmas(sigmas, thrust_per_kg):
 
 
 @njit(cache=True)
+def _all_finite(values):
+    return np.all(np.isfinite(values))
+
+
+@njit(cache=True)
+def _loss_sigma(P):
+    """Standard deviation of each loss estimate, from the diagonal of P (negatives as 0)."""
+    out = np.empty(N_LOSS)
+    for i in range(N_LOSS):
+        out[i] = math.sqrt(max(P[ILOSS + i, ILOSS + i], 0.0))
+    return out
+
+
+@njit(cache=True)
 def _clip_unit(x, start):
     """Project x[start:] onto [0, 1] in place; True if that moved anything."""
     moved = False
@@ -267,7 +281,7 @@ class RotorLossEstimator:
         not_before = self._t_s
         if not parts:
             return False
-        if not (math.isfinite(t_s) and np.isfinite(np.concatenate([p[1] for p in parts])).all()):
+        if not (math.isfinite(t_s) and all(_all_finite(p[1]) for p in parts)):
             parts = [p for p in parts if self._finite(p[1], t_s)]  # drop the bad parts only
         kept = [p for p in parts if self._admit(p[0], t_s, not_before)]
         if not kept:
@@ -323,7 +337,7 @@ class RotorLossEstimator:
             t_s=self._t_s,
             state=x[:ILOSS].copy(),
             loss=x[ILOSS:].copy(),
-            loss_sigma=np.sqrt(np.clip(np.diag(p)[ILOSS:], 0.0, None)),
+            loss_sigma=_loss_sigma(p),
         )
 
     @property
@@ -361,7 +375,7 @@ class RotorLossEstimator:
     # ---- internals ----------------------------------------------------------------------------
 
     def _finite(self, values: np.ndarray, t_s: float) -> bool:
-        if math.isfinite(t_s) and np.all(np.isfinite(values)):
+        if math.isfinite(t_s) and _all_finite(values):
             return True
         self._invalid += 1
         return False
@@ -396,15 +410,12 @@ class RotorLossEstimator:
                 ukf.sigmas_f = ukf.draw()
             r, columns = self._stacked(keys)
             ukf.update(z, r, measurement_rows(ukf.sigmas_f, columns, self._thrust_per_kg))
-            if not np.all(np.isfinite(ukf.x)):
-                raise np.linalg.LinAlgError("non-finite state after update")
         except np.linalg.LinAlgError:
             self._reset(x_before, t_s)
             return
-        ukf.P = 0.5 * (ukf.P + ukf.P.T)  # symmetric again after the K S K^T subtraction
         self._constrain()
         self._sigmas_fresh = False
-        self.last_nis[nis_key] = float(ukf.y @ ukf.SI @ ukf.y)
+        self.last_nis[nis_key] = ukf.nis
         self.last_nis_per_dim[nis_key] = self.last_nis[nis_key] / len(z)  # about 1 if consistent
 
     def _reset(self, x_good: np.ndarray, t_s: float) -> None:

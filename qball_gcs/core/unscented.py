@@ -113,12 +113,18 @@ def _spd_inverse(a):
     return out, True
 
 
+_OK, _S_NOT_DEFINITE, _NOT_FINITE = 0, 1, 2
+
+
 @njit(cache=True)
 def _update(x, P, sigmas_f, wm, wc, z, R, rows):
-    """(x, P, y, SI, ok) of the Kalman update: x + K y, P - K S K^T, K = Pxz S^-1."""
+    """(x, P, y, SI, nis, status) of the Kalman update: x + K y, P - K S K^T with K = Pxz S^-1,
+    P made symmetric again after the subtraction; nis = y^T S^-1 y."""
     n, m = x.shape[0], z.shape[0]
     zp, S, dz = _transform(rows, wm, wc, R)
     SI, ok = _spd_inverse(S)
+    if not ok:
+        return x, P, z, SI, 0.0, _S_NOT_DEFINITE
     pxz = np.zeros((n, m))
     for k in range(sigmas_f.shape[0]):
         for i in range(n):
@@ -129,7 +135,11 @@ def _update(x, P, sigmas_f, wm, wc, z, R, rows):
     y = z - zp
     x_new = x + K @ y
     P_new = P - K @ (S @ K.T)
-    return x_new, P_new, y, SI, ok
+    P_new = 0.5 * (P_new + P_new.T)
+    nis = y @ (SI @ y)
+    if not np.all(np.isfinite(x_new)):
+        return x_new, P_new, y, SI, nis, _NOT_FINITE
+    return x_new, P_new, y, SI, nis, _OK
 
 
 def merwe_sigma_points(x: np.ndarray, P: np.ndarray, scale: float) -> np.ndarray:
@@ -153,10 +163,10 @@ class SigmaPointFilter:
 
     predict: `draw()` the points, propagate them (the caller's f, all at once), `predict(points,
     Q)`. update: `update(z, R, rows)` with `rows` = h of every row of `sigmas_f`. After an
-    update `y` is the innovation and `SI` the inverse of its covariance.
+    update `y` is the innovation, `SI` the inverse of its covariance and `nis` y^T SI y.
     """
 
-    __slots__ = ("x", "P", "sigmas_f", "y", "SI", "Wm", "Wc", "_scale")
+    __slots__ = ("x", "P", "sigmas_f", "y", "SI", "nis", "Wm", "Wc", "_scale")
 
     def __init__(self, n: int, *, alpha: float, beta: float, kappa: float):
         self.Wm, self.Wc, self._scale = merwe_weights(n, alpha, beta, kappa)
@@ -165,6 +175,7 @@ class SigmaPointFilter:
         self.sigmas_f: np.ndarray | None = None
         self.y: np.ndarray | None = None
         self.SI: np.ndarray | None = None
+        self.nis = math.nan
 
     def draw(self) -> np.ndarray:
         """Sigma points of the current x and P."""
@@ -176,9 +187,16 @@ class SigmaPointFilter:
         self.sigmas_f = self.draw()
 
     def update(self, z: np.ndarray, R: np.ndarray, rows: np.ndarray) -> None:
-        """The posterior given measurement z (noise R); `rows` is h(sigmas_f), shape (2n+1, m)."""
-        x, P, y, SI, ok = _update(self.x, self.P, self.sigmas_f, self.Wm, self.Wc, z, R, rows)
-        if not ok:
+        """The posterior given measurement z (noise R); `rows` is h(sigmas_f), shape (2n+1, m).
+
+        P is made symmetric again (the K S K^T subtraction leaves rounding asymmetry). Raises
+        LinAlgError, leaving x and P as they were, when the innovation covariance is not
+        positive definite or the new mean is not finite."""
+        x, P, y, SI, nis, status = _update(
+            self.x, self.P, self.sigmas_f, self.Wm, self.Wc, z, R, rows
+        )
+        if status == _S_NOT_DEFINITE:
             raise np.linalg.LinAlgError("innovation covariance not positive definite")
-        self.x, self.P, self.y = x, P, y
-        self.SI = SI
+        if status == _NOT_FINITE:
+            raise np.linalg.LinAlgError("non-finite state after update")
+        self.x, self.P, self.y, self.SI, self.nis = x, P, y, SI, nis
