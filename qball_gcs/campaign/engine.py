@@ -3,9 +3,10 @@
 The cluster is a LocalCluster of worker processes on this machine (one thread each: a flight is
 pure Python and numpy, a thread per core would only contend for the GIL), or an existing one
 reached by its scheduler's address (`dask scheduler` + `dask worker`, Kubernetes, jobqueue).
-Each flight is one task. Dask re-runs the tasks of a worker that dies on the others; a task
-that has killed `allowed-failures` workers in a row comes back as KilledWorker and is recorded
-as a failed flight, like one that raised.
+Each flight is one task; every worker first loads the compiled plant and filter once (a
+worker plugin, so a worker that joins or restarts later does too). Dask re-runs the tasks of a
+worker that dies on the others; a task that has killed `allowed-failures` workers in a row
+comes back as KilledWorker and is recorded as a failed flight, like one that raised.
 """
 
 from __future__ import annotations
@@ -71,6 +72,8 @@ def run_campaign(
     """Fly the seeds not yet in the table on the client's cluster, appending rows as they end."""
     from distributed import as_completed
 
+    from qball_gcs.campaign.warm_up import WarmUp
+
     started = time.monotonic()
     done = table.seeds()
     todo = [seed for seed in seeds if seed not in done]
@@ -81,6 +84,8 @@ def run_campaign(
     # The spec goes with each task (a few kB): a scattered copy dies with its worker and takes
     # the flights that need it along, as "lost dependencies".
     digest = spec.digest()
+    if fly is run_flight:
+        client.register_plugin(WarmUp(spec, base), name=f"qball-gcs-warm-up-{digest}")
     pending = iter(todo)
     seeds_of: dict = {}
 

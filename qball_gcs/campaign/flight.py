@@ -18,9 +18,12 @@ from qball_gcs.campaign.spec import CampaignSpec
 from qball_gcs.config.mission import Mission, load_mission
 from qball_gcs.config.vehicle import ConfigError, VehicleConfig, load_vehicle_config
 from qball_gcs.core.fdd.pipeline import FaultPipeline
+from qball_gcs.core.ukf import RotorLossEstimator
 from sitl.flight import FlightResult, fly_mission
 from sitl.plant.faults import ScheduledFault
+from sitl.plant.options import onboard_vehicle
 from sitl.plant.sensors import SensorNoise
+from sitl.plant.simulation import Simulation
 
 
 def _path(name: str, base: str | None) -> str:
@@ -92,6 +95,21 @@ def _with_wind(plant: VehicleConfig, draw: FlightDraw, w20_m_s: float) -> Vehicl
     table["wind"] = {**table["wind"], "speed_m_s": draw.wind_m_s,
                      "from_deg": draw.wind_from_deg, "turbulence_w20_m_s": w20_m_s}  # fmt: skip
     return VehicleConfig.model_validate({**plant.model_dump(), "plant": table})
+
+
+def warm_up(spec: CampaignSpec, base: str | None) -> None:
+    """Load what the spec's flights run on, once per worker process, before its first flight:
+    the modules, and the compiled plant and filter (numba's cached machine code, about a
+    quarter of a second; the first flight would pay it otherwise)."""
+    _, estimator, plant, _, noise = build(spec, base, draw_flight(spec, spec.seed))
+    sim = Simulation(onboard_vehicle(plant.vehicle, plant.plant), noise=noise, plant=plant.plant)
+    sim.advance(0.02)
+    readings = sim.sensors()
+    filter_ = RotorLossEstimator(estimator.vehicle, estimator.fdd.ukf)
+    filter_.input_pwm(0.0, readings.motor_pwm_cmd)
+    zeros = (0.0, 0.0, 0.0)
+    filter_.update_stacked(0.02, xyz_m=zeros, euler_rad=zeros, rates_rad_s=zeros,
+                           specific_force_m_s2=(0.0, 0.0, 9.8))  # fmt: skip
 
 
 def run_flight(spec: CampaignSpec, base: str | None, seed: int) -> dict:

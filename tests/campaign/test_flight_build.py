@@ -5,9 +5,11 @@ from __future__ import annotations
 import pytest
 from campaign_specs import TINY, write_spec
 
+from qball_gcs.campaign import warm_up as warm_up_module
 from qball_gcs.campaign.draw import MISMATCHED, draw_flight
 from qball_gcs.campaign.flight import build, run_flight
 from qball_gcs.campaign.spec import load_spec
+from qball_gcs.campaign.warm_up import WarmUp
 from sitl.plant.sensors import SensorNoise
 
 MISMATCH = TINY + "[disturbances]\nparameter_mismatch_pct = 10\nsensor_noise_scale = [2, 3]\n"
@@ -44,3 +46,25 @@ def test_wind_and_turbulence_reach_the_plant(tmp_path):
     flown, still = run_flight(spec, None, 12), run_flight(calm, None, 12)
     assert flown["ok"] and flown["draw"]["wind_m_s"] == draw.wind_m_s
     assert flown["leg_errors_m"] != still["leg_errors_m"]  # the wind moved the vehicle
+
+
+@pytest.mark.parametrize("name", ["smoke", "qualification"])
+def test_a_worker_warms_up_on_the_bundled_specs(name):
+    """The Dask workers' head start (campaign.warm_up) loads the plant and filter of each
+    bundled spec: it runs through, and a flight after it is the same as without it."""
+    spec = load_spec(name).spec
+    seed = spec.seeds(1)[0]
+    before = run_flight(spec, None, seed)
+    WarmUp(spec, None).setup(worker=None)
+    again = run_flight(spec, None, seed)
+    assert {k: v for k, v in before.items() if k not in ("wall_s", "cpu_s")} == {
+        k: v for k, v in again.items() if k not in ("wall_s", "cpu_s")
+    }
+
+
+def test_a_warm_up_that_fails_is_left_to_the_flights(monkeypatch):
+    def broken(spec, base):
+        raise FileNotFoundError("no such mission")
+
+    monkeypatch.setattr(warm_up_module, "warm_up", broken)
+    WarmUp(load_spec("smoke").spec, None).setup(worker=None)  # no exception
