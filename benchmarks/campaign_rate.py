@@ -42,6 +42,8 @@ from pathlib import Path
 # the source tree to measure: this checkout, or (for --against) the one the parent names
 ROOT = Path(os.environ.get("CAMPAIGN_RATE_SOURCE") or Path(__file__).resolve().parent.parent)
 sys.path.insert(0, str(ROOT))
+# ... and the same source in the Dask and Pool worker processes, whatever is installed
+os.environ["PYTHONPATH"] = os.pathsep.join(filter(None, [str(ROOT), os.environ.get("PYTHONPATH")]))
 # One BLAS thread per process everywhere, as Dask's nanny sets for its workers: the filter's
 # matrices are 20 x 20, and a second thread per process only contends with the other workers.
 for _name in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
@@ -56,6 +58,13 @@ SPEC = load_spec("qualification").spec
 
 def _fly(seed: int) -> dict:
     return run_flight(SPEC, None, seed)
+
+
+def _source() -> str:
+    """Where this process imports qball-gcs from (the workers must fly ROOT's code)."""
+    import qball_gcs
+
+    return qball_gcs.__file__
 
 
 def _key(row: dict) -> tuple:
@@ -92,6 +101,8 @@ def dask(seeds, workers):
         table.open_for(SPEC.name, SPEC.digest())
         with engine.dask_client(workers, None) as client:
             client.wait_for_workers(workers)
+            sources = client.run(_source).values()
+            assert all(path.startswith(str(ROOT)) for path in sources), sources
             ready = time.perf_counter()
             engine.run_campaign(SPEC, None, seeds, table, client)
             end = time.perf_counter()
