@@ -30,11 +30,10 @@ import math
 import sys
 import tempfile
 import time
-import types
 from pathlib import Path
 
 import numpy as np
-from filterpy.kalman import MerweScaledSigmaPoints, UnscentedKalmanFilter
+from filterpy.kalman import MerweScaledSigmaPoints, UnscentedKalmanFilter, unscented_transform
 
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))  # the closed-loop harness lives with the tests
@@ -46,7 +45,7 @@ from qball_gcs.config.vehicle import load_vehicle_config  # noqa: E402
 from qball_gcs.core import model  # noqa: E402
 from qball_gcs.core.fdd.pipeline import FaultPipeline  # noqa: E402
 from qball_gcs.core.fdd.settings import FddSettings  # noqa: E402
-from qball_gcs.core.ukf import RotorLossEstimator  # noqa: E402
+from qball_gcs.core.ukf import N_FILTER, RotorLossEstimator  # noqa: E402
 from qball_gcs.replay.pipeline import iter_telemetry, open_log  # noqa: E402
 from tests.core.closed_loop import Scenario, flyable_vehicle, simulate  # noqa: E402
 from tests.fdd_telemetry import telemetry_samples, write_tlog  # noqa: E402
@@ -74,32 +73,63 @@ class SeparateUpdates(FaultPipeline):
                 self._observe(est, events)
 
 
+class StockFilter:
+    """The estimator's filter interface (core/unscented.py's SigmaPointFilter) on filterpy's
+    own classes: stock Merwe points, unscented transform, and UnscentedKalmanFilter.update
+    with its per-sigma-point h(x) loop and cross-covariance."""
+
+    def __init__(self, tuning):
+        points = MerweScaledSigmaPoints(
+            N_FILTER, alpha=tuning.alpha, beta=tuning.beta, kappa=tuning.kappa
+        )
+        self.kf = UnscentedKalmanFilter(
+            dim_x=N_FILTER, dim_z=3, dt=0.01, hx=None, fx=None, points=points
+        )
+        self.sigmas_f = None
+        self.nis = math.nan
+
+    x = property(lambda self: self.kf.x, lambda self, v: setattr(self.kf, "x", v))
+    P = property(lambda self: self.kf.P, lambda self, v: setattr(self.kf, "P", v))
+
+    def draw(self):
+        return self.kf.points_fn.sigma_points(self.kf.x, self.kf.P)
+
+    def predict(self, propagated, Q):
+        self.kf.x, self.kf.P = unscented_transform(propagated, self.kf.Wm, self.kf.Wc, Q)
+        self.sigmas_f = self.draw()
+
+    def update(self, z, R, rows):
+        kf, row = self.kf, iter(rows)
+        kf.sigmas_f = self.sigmas_f
+        kf.update(z, R=R, hx=lambda _sigma: next(row))
+        if not np.all(np.isfinite(kf.x)):
+            raise np.linalg.LinAlgError("non-finite state after update")
+        kf.P = 0.5 * (kf.P + kf.P.T)
+        self.nis = float(kf.y @ kf.SI @ kf.y)
+
+
 def per_point_estimator(fx_factory):
     """A RotorLossEstimator whose filter is stock filterpy: f(x) called per sigma point."""
 
-    def make(params, tuning, **kwargs):
-        est = RotorLossEstimator(params, tuning, **kwargs)
-        ukf, fx = est._ukf, fx_factory(params)
-        max_step = tuning.max_rk4_step_s
-        ukf.points_fn = MerweScaledSigmaPoints(
-            ukf._dim_x, alpha=tuning.alpha, beta=tuning.beta, kappa=tuning.kappa
-        )
-        ukf.cross_variance = types.MethodType(UnscentedKalmanFilter.cross_variance, ukf)
+    class PerPoint(RotorLossEstimator):
+        def __init__(self, params, tuning, **kwargs):
+            super().__init__(params, tuning, **kwargs)
+            x, P = self._ukf.x, self._ukf.P
+            self._ukf = StockFilter(self.tuning)
+            self._ukf.x, self._ukf.P = x, P
+            self._fx = fx_factory(params)
 
-        def compute_process_sigmas(dt, fx_unused=None, seg_dt_s=None, seg_pwm=None):
-            sigmas = ukf.points_fn.sigma_points(ukf.x, ukf.P)
+        def _propagate(self, sigmas, seg_dt_s, seg_pwm):
+            max_step = self.tuning.max_rk4_step_s
             for i, x in enumerate(sigmas):
                 for seg_dt, pwm in zip(seg_dt_s, seg_pwm, strict=True):
                     n = max(1, math.ceil(seg_dt / max_step - 1e-9))
                     for _ in range(n):
-                        x = fx(x, seg_dt / n, pwm)
+                        x = self._fx(x, seg_dt / n, pwm)
                 sigmas[i] = x
-            ukf.sigmas_f = sigmas
+            return sigmas
 
-        ukf.compute_process_sigmas = compute_process_sigmas
-        return est
-
-    return make
+    return PerPoint
 
 
 def cpu_seconds(work) -> tuple[float, object]:

@@ -465,11 +465,13 @@ class RotorLossEstimator:
         # in whole milliseconds give intervals that differ in the last bits)
         if self._q_dt_s is None or abs(dt - self._q_dt_s) > 1e-9:
             self._q, self._q_dt_s = np.diag(self._q_density * dt), dt
-        propagated = propagate_sigmas(ukf.draw(), np.array(seg_dt), np.array(seg_pwm),
-                                      self._consts, self.tuning.max_rk4_step_s)  # fmt: skip
-        ukf.predict(propagated, self._q)
+        ukf.predict(self._propagate(ukf.draw(), np.array(seg_dt), np.array(seg_pwm)), self._q)
         # predict redraws sigmas_f from the prior; they stay valid unless the clip moved x
         self._sigmas_fresh = not self._constrain()
+
+    def _propagate(self, sigmas, seg_dt_s, seg_pwm):
+        """Every sigma point through the model over the input segments (see propagate_sigmas)."""
+        return propagate_sigmas(sigmas, seg_dt_s, seg_pwm, self._consts, self.tuning.max_rk4_step_s)
 
     def _constrain(self) -> bool:
         """Project the mean of w onto [0, 1]; True if that moved it."""
