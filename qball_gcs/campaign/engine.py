@@ -40,6 +40,7 @@ class RunStats:
 @contextlib.contextmanager
 def dask_client(workers: int | None, scheduler: str | None):
     """A client on a new LocalCluster of `workers` processes, or on the cluster at `scheduler`."""
+    import dask
     from distributed import Client, LocalCluster
 
     if scheduler is not None:
@@ -57,12 +58,15 @@ def dask_client(workers: int | None, scheduler: str | None):
                 ) from None
             yield client
         return
-    cluster = LocalCluster(
-        n_workers=workers, threads_per_worker=1, processes=True, host="127.0.0.1",
-        dashboard_address=None, silence_logs=50,
-    )  # fmt: skip
-    with cluster, Client(cluster) as client:
-        yield client
+    # No dashboard, so nobody reads the workers' statistical profiler: it samples every
+    # thread's stack every 10 ms, which cost the flights about a tenth of their CPU time.
+    with dask.config.set({"distributed.worker.profile.enabled": False}):
+        cluster = LocalCluster(
+            n_workers=workers, threads_per_worker=1, processes=True, host="127.0.0.1",
+            dashboard_address=None, silence_logs=50,
+        )  # fmt: skip
+        with cluster, Client(cluster) as client:
+            yield client
 
 
 def run_campaign(

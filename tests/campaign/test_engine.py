@@ -183,3 +183,14 @@ def test_an_unreachable_scheduler_is_one_line(tmp_path, capsys):
     err = capsys.readouterr().err
     assert code == 2 and err.count("\n") == 1 and "cannot reach the Dask scheduler" in err
     assert time.monotonic() - started < 60
+
+
+def test_the_local_workers_run_without_dask_s_profiler():
+    """The LocalCluster's workers do not sample their stacks (no dashboard reads them; it cost
+    the flights about a tenth of their CPU), and still fly."""
+    import dask
+
+    with engine.dask_client(1, None) as client:
+        enabled = client.run(lambda: dask.config.get("distributed.worker.profile.enabled"))
+        assert list(enabled.values()) == [False]
+        assert client.submit(sum, [1, 2]).result() == 3
