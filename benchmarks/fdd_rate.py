@@ -13,7 +13,7 @@ HIGHRES_IMU, SERVO_OUTPUT_RAW at 100 Hz each, HEARTBEAT at 1 Hz), then read back
                     vehicle time, all 41 sigma points through the model in one compiled call,
                     measurements at 50 Hz (the default min_update_interval_s), inputs at 100 Hz
   pipeline 100 Hz   the same with every measurement used (min_update_interval_s = 0)
-  no stacking       100 Hz, one filterpy update per stream (3 per tick instead of 1)
+  no stacking       100 Hz, one filter update per stream (3 per tick instead of 1)
   numba f(x)        100 Hz, no stacking, and filterpy's own per-sigma-point loop over a
                     compiled f(x), stock sigma points and cross-covariance
   numpy f(x)        the same with the model written in numpy (the plain alternative; run on
