@@ -239,7 +239,9 @@ def resolve_campaign_path(name_or_path: str | Path) -> Path | Traversable:
     bundled = find_campaign(given.name) if given.parent == Path(".") else None
     if bundled is not None:
         return bundled
-    raise ConfigError(f"{given}: no such campaign spec (bundled: {', '.join(campaign_names())})")
+    raise ConfigError(
+        f"{given}: no such campaign spec (bundled: {', '.join(campaign_names())})"
+    )
 
 
 def load_spec(name_or_path: str | Path) -> LoadedSpec:
