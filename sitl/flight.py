@@ -2,12 +2,14 @@
 and the simulated Qball-X4 on one virtual clock, no sockets, no threads.
 
 The same FlightMachine (qball_gcs/flight/machine.py) and FaultPipeline (qball_gcs/core/fdd) as
-`qball-gcs connect`; the same plant, onboard controller and sensors as `qball-sitl`. Telemetry is
-built by qball-sitl's own MAVLink message builders and decoded by qball-gcs's codec, as over a
-link, at the SITL's stream rates. A flight is deterministic for its seed, and runs many times
-faster than real time, so it suits tests and fault campaigns.
+`qball-gcs connect`; the same plant, onboard controller and sensors as `qball-sitl`. Telemetry
+comes at the SITL's stream rates as the samples qball-gcs's codec decodes from qball-sitl's
+MAVLink messages (`sitl.vehicle.samples`, the same values without the message objects; with
+`mavlink_telemetry=True`, through the builders and the codec themselves). A flight is
+deterministic for its seed, and runs many times faster than real time, so it suits tests and
+fault campaigns.
 
-`channel` puts a telemetry radio between them (sitl/channel.py): the encoded telemetry and the
+`channel` puts a telemetry radio between them (sitl/channel.py): the telemetry and the
 heartbeat are lost, delayed, reordered and duplicated on the way down, the setpoints on the way
 up, each direction from its own seed. Mode changes and arming stay reliable: `connect` sends
 them as acknowledged, retried commands. `style="ardupilot"` flies as in GUIDED: the take-off is
@@ -35,6 +37,7 @@ from sitl.plant.faults import ScheduledFault
 from sitl.plant.options import onboard_vehicle
 from sitl.plant.sensors import SensorNoise, SensorReadings
 from sitl.plant.simulation import Simulation
+from sitl.vehicle import samples as direct
 from sitl.vehicle import telemetry
 from sitl.vehicle.geo import ORIGIN_ALT_M, ORIGIN_LAT_DEG, ORIGIN_LON_DEG
 
@@ -69,9 +72,11 @@ class _LockstepVehicle:
     def __init__(
         self, sim: Simulation, config: VehicleConfig, rate_hz: float, *,
         channel: ChannelSpec | None = None, seed: int = 0, style: str = "px4",
+        mavlink: bool = False,
     ):  # fmt: skip
         self.sim = sim
         self.style = style
+        self.mavlink = mavlink  # build and decode every message, as over a link
         # one generator per direction, so the downlink's fate does not depend on the uplink's
         self.down = None if channel is None else LossyChannel(channel, seed=2 * seed + 1)
         self.up = None if channel is None else LossyChannel(channel, seed=2 * seed + 2)
@@ -110,7 +115,7 @@ class _LockstepVehicle:
             if t_s + 1e-9 >= self._next_s[name]:
                 self._next_s[name] += 1.0 / rate_hz
                 readings = readings or self.sim.sensors()
-                sent.append((name, readings, getattr(telemetry, name)(self.context, readings)))
+                sent.append((name, readings, self._telemetry(name, readings)))
         if t_s + 1e-9 >= self._next_s["status"]:
             self._next_s["status"] += 1.0 / _STATUS_HZ
             status = VehicleStatusSample(t_s, self.sim.armed, self.style, "quadrotor", 0)
@@ -125,11 +130,19 @@ class _LockstepVehicle:
                 self.position is None or readings.t_s > self.position.t_s
             ):  # the executor's pose: the newest position that arrived
                 self.position = readings
-            sample = message if name == "status" else self.codec.decode(message)
+            sample = self.codec.decode(message) if self.mavlink and name != "status" else message
             if sample is not None:
                 due.append(sample)
         self.attitudes += [s for s in due if isinstance(s, AttitudeSample)]
         return due
+
+    def _telemetry(self, name: str, readings):
+        """The stream's MAVLink message (decoded on arrival), or straight its sample."""
+        if self.mavlink:
+            return getattr(telemetry, name)(self.context, readings)
+        if name == "servo_output_raw":
+            return direct.servo_output_raw(self.context.vehicle, readings)
+        return getattr(direct, name)(readings)
 
     def stream(self) -> None:
         """A setpoint at the mission's stream rate, as the streamer thread sends them."""
@@ -220,6 +233,7 @@ def fly_mission(
     pipeline: FaultPipeline | None = None,
     channel: ChannelSpec | None = None,
     style: str = "px4",
+    mavlink_telemetry: bool = False,
 ) -> FlightResult:
     """Fly `mission` from the ground at the origin to landing; `config` is what qball-gcs plans
     and diagnoses with, `plant` what is simulated (the same unless given: a model mismatch;
@@ -228,7 +242,8 @@ def fly_mission(
     by a caller that reads it afterwards (its estimates, its monitor). A QGroundControl plan
     mission is resolved against the vehicle's home (HOME), as `connect` does with HOME_POSITION
     (config.qgc_plan.PlanError when it cannot be). `channel`: a lossy radio link both ways
-    (module doc), seeded from `seed`; `style`: "px4" or "ardupilot"."""
+    (module doc), seeded from `seed`; `style`: "px4" or "ardupilot". `mavlink_telemetry`
+    builds and decodes every telemetry message as over a link: slower, the same samples."""
     if style not in ("px4", "ardupilot"):
         raise ValueError(f"style must be px4 or ardupilot, not {style!r}")
     if mission.plan is not None and mission.qgc_plan is not None:
@@ -238,7 +253,7 @@ def fly_mission(
     sim = Simulation(onboard, seed=seed, noise=noise, plant=plant.plant)
     sim.schedule_faults(faults)
     vehicle = _LockstepVehicle(sim, plant, mission.stream_rate_hz, channel=channel, seed=seed,
-                               style=style)  # fmt: skip
+                               style=style, mavlink=mavlink_telemetry)  # fmt: skip
     diagnosis = mission.faults.enabled
     machine = fm.FlightMachine(
         mission, config.vehicle, diagnosis=diagnosis, ardupilot=style == "ardupilot"

@@ -3,9 +3,10 @@
 The cluster is a LocalCluster of worker processes on this machine (one thread each: a flight is
 pure Python and numpy, a thread per core would only contend for the GIL), or an existing one
 reached by its scheduler's address (`dask scheduler` + `dask worker`, Kubernetes, jobqueue).
-Each flight is one task. Dask re-runs the tasks of a worker that dies on the others; a task
-that has killed `allowed-failures` workers in a row comes back as KilledWorker and is recorded
-as a failed flight, like one that raised.
+Each flight is one task; every worker first loads the compiled plant and filter once (a
+worker plugin, so a worker that joins or restarts later does too). Dask re-runs the tasks of a
+worker that dies on the others; a task that has killed `allowed-failures` workers in a row
+comes back as KilledWorker and is recorded as a failed flight, like one that raised.
 """
 
 from __future__ import annotations
@@ -39,6 +40,7 @@ class RunStats:
 @contextlib.contextmanager
 def dask_client(workers: int | None, scheduler: str | None):
     """A client on a new LocalCluster of `workers` processes, or on the cluster at `scheduler`."""
+    import dask
     from distributed import Client, LocalCluster
 
     if scheduler is not None:
@@ -56,12 +58,15 @@ def dask_client(workers: int | None, scheduler: str | None):
                 ) from None
             yield client
         return
-    cluster = LocalCluster(
-        n_workers=workers, threads_per_worker=1, processes=True, host="127.0.0.1",
-        dashboard_address=None, silence_logs=50,
-    )  # fmt: skip
-    with cluster, Client(cluster) as client:
-        yield client
+    # No dashboard, so nobody reads the workers' statistical profiler: it samples every
+    # thread's stack every 10 ms, which cost the flights about a tenth of their CPU time.
+    with dask.config.set({"distributed.worker.profile.enabled": False}):
+        cluster = LocalCluster(
+            n_workers=workers, threads_per_worker=1, processes=True, host="127.0.0.1",
+            dashboard_address=None, silence_logs=50,
+        )  # fmt: skip
+        with cluster, Client(cluster) as client:
+            yield client
 
 
 def run_campaign(
@@ -70,6 +75,8 @@ def run_campaign(
 ) -> RunStats:  # fmt: skip
     """Fly the seeds not yet in the table on the client's cluster, appending rows as they end."""
     from distributed import as_completed
+
+    from qball_gcs.campaign.warm_up import WarmUp
 
     started = time.monotonic()
     done = table.seeds()
@@ -81,6 +88,8 @@ def run_campaign(
     # The spec goes with each task (a few kB): a scattered copy dies with its worker and takes
     # the flights that need it along, as "lost dependencies".
     digest = spec.digest()
+    if fly is run_flight:
+        client.register_plugin(WarmUp(spec, base), name=f"qball-gcs-warm-up-{digest}")
     pending = iter(todo)
     seeds_of: dict = {}
 
