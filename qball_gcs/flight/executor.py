@@ -84,6 +84,7 @@ class FlightExecutor:
         self.on_exit = on_exit
         self.faults = faults  # a fault_supervisor.FaultSupervisor, or None
         self.record = FlightRecord()
+        self._legs_tracked = 0
         self.streamer = streamer or SetpointStreamer(
             vehicle, self.params, mission.setpoint, mission.stream_rate_hz
         )
@@ -167,6 +168,15 @@ class FlightExecutor:
     def _perform(self, actions: list[fm.Action]) -> None:
         for action in actions:
             self._do(action)
+        self._track_new_legs()
+
+    def _track_new_legs(self) -> None:
+        """A leg that just started has its peak pitch taken as the samples come (record.py)."""
+        legs = self.machine.legs
+        while self._legs_tracked < len(legs):
+            leg = legs[self._legs_tracked]
+            self.record.track_pitch(leg.started_at_s, leg.started_at_s + leg.settling_time_s)
+            self._legs_tracked += 1
 
     def _do(self, action: fm.Action) -> None:  # noqa: C901 - one branch per action type
         vehicle, streamer = self.vehicle, self.streamer

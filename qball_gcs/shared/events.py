@@ -14,8 +14,11 @@ import json
 import sys
 import threading
 import time
+from collections import deque
 from collections.abc import Callable
 from pathlib import Path
+
+HISTORY_EVENTS = 2000
 
 
 def _plain(value):
@@ -41,7 +44,8 @@ class EventLog:
         self._vehicle_clock = None
         self._lock = threading.Lock()
         self._listeners: list[Callable[[dict], None]] = []
-        self.history: list[dict] = []
+        # The latest events, for a caller's summary; the events file holds them all.
+        self.history: deque[dict] = deque(maxlen=HISTORY_EVENTS)
 
     def subscribe(self, listener: Callable[[dict], None]) -> None:
         """listener(record) for every event from now on, in the emitting thread."""

@@ -62,6 +62,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from qball_gcs.core import model
+from qball_gcs.core.decimate import DecimatedSeries
 from qball_gcs.core.fault import FaultDetected, FaultMonitor, MonitorTuning
 from qball_gcs.core.fdd.frames import ModelFrameConverter
 from qball_gcs.core.fdd.model_fit import ModelFitCheck
@@ -127,7 +128,8 @@ class FaultPipeline:
             "attitude": self.ukf_tuning.attitude_timeout_s,
             "imu": self.ukf_tuning.imu_timeout_s,
         }
-        self._trace: list[tuple] = []
+        # Bounded for hours of flight: evenly decimated once it holds its budget of rows.
+        self._trace: DecimatedSeries[tuple] = DecimatedSeries()
         self._run_total_s = 0.0
         self._reset_session()
 
@@ -207,10 +209,11 @@ class FaultPipeline:
         return self._estimator
 
     def estimates(self) -> EstimateTrace:
-        """w_i and sigma_i over vehicle time, one row every `record_interval_s` while running."""
+        """w_i and sigma_i over vehicle time, one row every `record_interval_s` while running
+        (every 2, 4 ... times that once a long flight has filled the trace's budget)."""
         if not self._trace:
             return EstimateTrace(np.zeros(0), np.zeros((0, 4)), np.zeros((0, 4)))
-        rows = np.array(self._trace)
+        rows = np.array(list(self._trace))
         return EstimateTrace(rows[:, 0], rows[:, 1:5], rows[:, 5:9])
 
     # ---- processing in vehicle-time order ------------------------------------------------------
