@@ -8,18 +8,23 @@ from __future__ import annotations
 import argparse
 import os
 import sys
+from importlib import import_module
 
 from qball_gcs import __version__
-from qball_gcs.cli import campaign, connect, demo, identify, plan, presets
-from qball_gcs.cli.replay import add_replay_command
-from qball_gcs.config.vehicle import ConfigError
-from qball_gcs.core.settling import PlanningError
 from qball_gcs.errors import EXIT_BROKEN_PIPE, EXIT_SIGINT, EXIT_USAGE, UserError
-from qball_gcs.replay.fdd import fdd_pipeline_factory
 from qball_gcs.shared.arguments import OneLineParser
 
+COMMANDS = ("plan", "connect", "demo", "identify", "presets", "replay", "campaign")
+# Errors a user can cause, by the module that raises them: caught only once it is imported.
+_USER_ERRORS = (
+    ("qball_gcs.config.vehicle", "ConfigError"),
+    ("qball_gcs.core.settling", "PlanningError"),
+)
 
-def build_parser() -> argparse.ArgumentParser:
+
+def build_parser(only: str | None = None) -> argparse.ArgumentParser:
+    """Every command, or `only` that one: a command then waits for its own imports alone (a
+    replay of a large log does not pay for the planner's and the estimator's start-up)."""
     parser = OneLineParser(
         prog="qball-gcs",
         description="Flatness-based trajectory planning and fault-tolerant re-planning "
@@ -28,22 +33,35 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--version", action="version", version=f"qball-gcs {__version__}")
     commands = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=OneLineParser)
     commands.required = True
-    plan.add_parser(commands)
-    connect.add_parser(commands)
-    demo.add_parser(commands)
-    identify.add_parser(commands)
-    presets.add_parser(commands)
-    add_replay_command(commands, pipeline_factory=fdd_pipeline_factory)
-    campaign.add_parser(commands)
+    for name in COMMANDS if only is None else (only,):
+        if name == "replay":
+            from qball_gcs.cli.replay import add_replay_command
+
+            add_replay_command(commands, pipeline_factory=_fdd_pipeline)
+        else:
+            import_module(f"qball_gcs.cli.{name}").add_parser(commands)
     return parser
 
 
+def _fdd_pipeline(config):
+    """replay's fault pipeline (the estimator's imports only when it runs)."""
+    from qball_gcs.replay.fdd import fdd_pipeline_factory
+
+    return fdd_pipeline_factory(config)
+
+
+def _user_errors() -> tuple[type[Exception], ...]:
+    loaded = [getattr(sys.modules[m], name) for m, name in _USER_ERRORS if m in sys.modules]
+    return (UserError, *loaded)
+
+
 def main(argv: list[str] | None = None) -> int:
-    parser = build_parser()
+    argv = sys.argv[1:] if argv is None else list(argv)
+    parser = build_parser(argv[0] if argv and argv[0] in COMMANDS else None)
     args = parser.parse_args(argv)
     try:
         return args.run(args)
-    except (ConfigError, PlanningError, UserError) as exc:
+    except _user_errors() as exc:
         print(f"qball-gcs {args.command}: error: {exc}", file=sys.stderr)
         return EXIT_USAGE
     except KeyboardInterrupt:

@@ -14,18 +14,19 @@ import sys
 import time
 from collections.abc import Callable
 from pathlib import Path
+from typing import TYPE_CHECKING
 
-from qball_gcs.config.vehicle import ConfigError, VehicleConfig, load_vehicle_config
 from qball_gcs.errors import EXIT_OK, EXIT_USAGE
 from qball_gcs.io.logs.logfile import LogError
-from qball_gcs.io.logs.telemetry_csv import write_csv
-from qball_gcs.plots.telemetry import plot_telemetry
 from qball_gcs.replay.fdd import NO_PARAMETERS
 from qball_gcs.replay.pipeline import Pipeline, iter_telemetry, open_log, summarise
 from qball_gcs.shared.arguments import finite_float
 
+if TYPE_CHECKING:
+    from qball_gcs.config.vehicle import VehicleConfig
+
 _EVENTS_SHOWN = 25
-PipelineFactory = Callable[[VehicleConfig | None], Pipeline | None]
+PipelineFactory = Callable[["VehicleConfig | None"], "Pipeline | None"]
 
 
 def add_replay_command(subparsers, pipeline_factory: PipelineFactory | None = None) -> None:
@@ -85,7 +86,7 @@ def run_replay(args: argparse.Namespace, pipeline_factory: PipelineFactory | Non
     try:
         if args.from_s is not None and args.to_s is not None and args.from_s > args.to_s:
             raise LogError(f"--from {args.from_s:g} is after --to {args.to_s:g}")
-        config = load_vehicle_config(args.config) if args.config else None
+        config = _load_config(args.config) if args.config else None
         pipeline = pipeline_factory(config) if pipeline_factory else None
         summary = summarise(
             args.file,
@@ -99,7 +100,7 @@ def run_replay(args: argparse.Namespace, pipeline_factory: PipelineFactory | Non
         summary["fdd"] = _fdd_report(pipeline, config, summary["missing"])
         if args.csv or args.plot:
             _export(args, pipeline)
-    except (LogError, ConfigError) as exc:
+    except LogError as exc:
         progress.close()
         print(f"qball-gcs replay: error: {exc}", file=sys.stderr)
         return EXIT_USAGE
@@ -109,6 +110,16 @@ def run_replay(args: argparse.Namespace, pipeline_factory: PipelineFactory | Non
         return EXIT_USAGE
     print(json.dumps(summary) if args.json else format_summary(summary))
     return EXIT_OK
+
+
+def _load_config(name: str):
+    """--config's vehicle (pydantic and the planner are imported only then)."""
+    from qball_gcs.config.vehicle import ConfigError, load_vehicle_config
+
+    try:
+        return load_vehicle_config(name)
+    except ConfigError as exc:
+        raise LogError(str(exc)) from None
 
 
 def _fdd_report(pipeline, config, missing: list[str]) -> dict:
@@ -123,6 +134,9 @@ def _fdd_report(pipeline, config, missing: list[str]) -> dict:
 
 
 def _export(args: argparse.Namespace, pipeline) -> None:
+    from qball_gcs.io.logs.telemetry_csv import write_csv
+    from qball_gcs.plots.telemetry import plot_telemetry
+
     log = open_log(args.file)
     samples = list(iter_telemetry(log, args.from_s, args.to_s))
     trace = getattr(pipeline, "trace", None)

@@ -10,9 +10,11 @@ the plot and the CSV) and how long FDD could run.
 from __future__ import annotations
 
 from collections.abc import Iterator
+from typing import TYPE_CHECKING
 
-from qball_gcs.config.vehicle import VehicleConfig
-from qball_gcs.core.fdd.pipeline import EstimateTrace, FaultPipeline
+if TYPE_CHECKING:  # imported when diagnosis runs: a summary alone does not wait for them
+    from qball_gcs.config.vehicle import VehicleConfig
+    from qball_gcs.core.fdd.pipeline import EstimateTrace
 
 NO_PARAMETERS = (
     "not run: fault diagnosis needs vehicle parameters "
@@ -30,6 +32,8 @@ class ReplayFdd:
         self.log_minus_vehicle_s: float | None = None  # log clock - vehicle clock, for plots
 
     def __call__(self, timed: Iterator[tuple[float, object]]) -> list[dict]:
+        from qball_gcs.core.fdd.pipeline import FaultPipeline
+
         pipeline = FaultPipeline(self.config.vehicle, settings=self.config.fdd)
         feed, events = pipeline.feed, []
         offset = None

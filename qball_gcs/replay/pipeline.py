@@ -18,7 +18,8 @@ from qball_gcs.core.telemetry import TelemetrySample
 from qball_gcs.io import codec as mav_codec
 from qball_gcs.io.logs import ulog as px4_ulog
 from qball_gcs.io.logs.logfile import LogError, read_log_bytes, sniff_format
-from qball_gcs.io.logs.tlog import TlogFile, read_tlog
+from qball_gcs.io.logs.tlog import TlogFile
+from qball_gcs.io.logs.tlog_stream import TlogStream, open_tlog
 from qball_gcs.io.logs.ulog import UlogFile, read_ulog
 
 TimedSample = tuple[float, TelemetrySample]
@@ -39,23 +40,23 @@ class LoggedVehicle:
 
 
 def open_log(path: str | Path, progress: Callable[[int, int], None] | None = None):
-    """A TlogFile or a UlogFile, by content. Raises LogError with a one-line reason."""
+    """A TlogStream (streamed, bounded memory) or a UlogFile, by content. Raises LogError with a
+    one-line reason. (`read_tlog` still reads a whole tlog into memory: a TlogFile.)"""
     path = Path(path)
     head = read_log_bytes(path, limit=16)
     if sniff_format(path, head) == "ulog":
         return read_ulog(path)
-    return read_tlog(path, progress=progress)
+    return open_tlog(path, progress=progress)
 
 
-def tlog_vehicle(log: TlogFile) -> LoggedVehicle:
+def tlog_vehicle(log: TlogFile | TlogStream) -> LoggedVehicle:
     """The autopilot that sent the most heartbeats (ground stations and peripherals excluded).
 
-    Heartbeats are counted per sender from the frame index; only the first one of each sender
-    is decoded, to read its autopilot and type.
+    Heartbeats are counted per sender; only the first one of each sender is decoded, to read
+    its autopilot and type.
     """
     best: tuple[int, object] | None = None
-    for sender, count in log.sender_counts("HEARTBEAT").items():
-        _, beat = next(log.iter_messages(["HEARTBEAT"], sender=sender))
+    for count, beat in log.heartbeat_senders().values():
         if mav_codec.is_vehicle_heartbeat(beat) and (best is None or count > best[0]):
             best = (count, beat)
     if best is None:
@@ -81,9 +82,12 @@ def iter_telemetry(
         return
     vehicle = vehicle or tlog_vehicle(log)
     codec = mav_codec.TelemetryCodec()
-    window = log.window_mask(from_s, to_s)
     sender = None if vehicle.sysid is None else (vehicle.sysid, vehicle.compid)
-    for t_log_s, message in log.iter_messages(mav_codec.MESSAGE_TYPES, window, sender):
+    if isinstance(log, TlogStream):
+        messages = log.iter_messages(mav_codec.MESSAGE_TYPES, from_s, to_s, sender)
+    else:
+        messages = log.iter_messages(mav_codec.MESSAGE_TYPES, log.window_mask(from_s, to_s), sender)
+    for t_log_s, message in messages:
         sample = codec.decode(message)
         if sample is not None:
             yield t_log_s, sample
@@ -121,7 +125,8 @@ def summarise(
         vehicle = None
     else:
         vehicle = tlog_vehicle(log)
-        summary = _tlog_summary(log, from_s, to_s, vehicle)
+        summarise_tlog = _stream_summary if isinstance(log, TlogStream) else _tlog_summary
+        summary = summarise_tlog(log, from_s, to_s, vehicle)
         sources = mav_codec.SOURCES
     missing = missing_for_fdd(summary["streams"], sources, summary["autopilot"])
     if not vehicle_parameters_known:
@@ -138,19 +143,36 @@ def _window_info(from_s, to_s) -> dict:
 
 
 def _tlog_summary(log: TlogFile, from_s, to_s, vehicle: LoggedVehicle) -> dict:
+    """The summary of a tlog held in memory (read_tlog)."""
     window = log.window_mask(from_s, to_s)
     times = log.clock.t_s[window]
+    duration_s = float(times[-1] - times[0]) if len(times) else 0.0
+    messages = int(np.count_nonzero(window))
+    return _tlog_fields(log, vehicle, messages, duration_s, log.stream_counts(window), log.clock,
+                        (from_s, to_s))  # fmt: skip
+
+
+def _stream_summary(log: TlogStream, from_s, to_s, vehicle: LoggedVehicle) -> dict:
+    """The summary of a streamed tlog: the same keys and values as _tlog_summary."""
+    messages, first_s, last_s, _ = log.window_summary(from_s, to_s)
+    duration_s = (last_s - first_s) if messages else 0.0
+    return _tlog_fields(log, vehicle, messages, duration_s, log.stream_counts(from_s, to_s), log,
+                        (from_s, to_s))  # fmt: skip
+
+
+def _tlog_fields(log, vehicle, messages, duration_s, streams, clock, window) -> dict:
+    """clock: what carries absurd, rejected and backwards (a LogClock or a TlogStream)."""
     counts = log.counts
     return {
         "file": str(log.path),
         "format": "tlog",
-        "messages": int(np.count_nonzero(window)),
+        "messages": messages,
         "bad_packets": counts.bad_packets,
-        "duration_s": round(float(times[-1] - times[0]), 3) if len(times) else 0.0,
+        "duration_s": round(duration_s, 3),
         "autopilot": vehicle.autopilot,
         "vehicle_type": vehicle.vehicle_type,
         "system_id": vehicle.sysid,
-        "streams": log.stream_counts(window),
+        "streams": streams,
         "skipped": {
             "bad_crc": counts.bad_crc,
             "unknown_id": counts.unknown_id,
@@ -159,11 +181,11 @@ def _tlog_summary(log: TlogFile, from_s, to_s, vehicle: LoggedVehicle) -> dict:
             "garbage_bytes": counts.garbage_bytes,
         },
         "timestamps": {
-            "absurd": log.clock.absurd,
-            "rejected": log.clock.rejected,
-            "backwards": log.clock.backwards,
+            "absurd": clock.absurd,
+            "rejected": clock.rejected,
+            "backwards": clock.backwards,
         },
-        "window": _window_info(from_s, to_s),
+        "window": _window_info(*window),
     }
 
 

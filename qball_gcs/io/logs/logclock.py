@@ -133,3 +133,124 @@ def _forward_fill(values: np.ndarray, keep: np.ndarray) -> np.ndarray:
     first = int(np.argmax(keep))
     index[index < 0] = first
     return values[index]
+
+
+_HEAD_RECORDS = 65536  # the first batch, whose median step stands for the log's at the edges
+_HOLD = 2 * _NEIGHBOURS + 1  # records held back: their next neighbours, or the log's last few
+_EMPTY = np.zeros(0)
+
+
+class StreamClock:
+    """`clean_times` for a log read piece by piece, in memory bounded by the largest piece.
+
+    push(raw t_us of the next records) returns the cleaned times [s] of the records that are now
+    settled, in order: a record waits for its next five neighbours, and the last eleven wait
+    for the end of the log (finish() returns the rest), as do the first `head_records`: the
+    median step that judges the log's first and last records is that of this first batch (the
+    whole log when it is shorter: then the result is clean_times' to the bit). Records before
+    the first trusted time wait for it (their time is that one): a log with no trustworthy time
+    at all is held whole. Counters as in LogClock.
+    """
+
+    def __init__(
+        self, min_us: int = MIN_PLAUSIBLE_US, max_us: int = MAX_PLAUSIBLE_US,
+        head_records: int = _HEAD_RECORDS,
+    ):  # fmt: skip
+        self._min_us, self._max_us = min_us, max_us
+        self._head = max(head_records, 2 * _HOLD + 1)
+        self._raw: list[np.ndarray] = []
+        self._n_raw = 0
+        self._ctx = np.full(_NEIGHBOURS, -np.inf)  # filled times of the 5 records before
+        self._last_plausible: float | None = None
+        self._last_good: float | None = None
+        self._good0 = 0.0
+        self._cum = 0.0  # the clock's advance so far, summed as clean_times sums it
+        self._limit: float | None = None
+        self.done = 0  # records settled
+        self.absurd = self.rejected = self.backwards = 0
+
+    def push(self, t_us: np.ndarray) -> np.ndarray:
+        if len(t_us):
+            self._raw.append(np.asarray(t_us, dtype=np.int64))
+            self._n_raw += len(t_us)
+        if self.done == 0 and self._n_raw < self._head:
+            return _EMPTY
+        return self._settle(final=False)
+
+    def finish(self) -> np.ndarray:
+        return self._settle(final=True)
+
+    def _settle(self, final: bool) -> np.ndarray:  # noqa: C901 - clean_times, step by step
+        if not self._raw:
+            return _EMPTY
+        raw = np.concatenate(self._raw) if len(self._raw) != 1 else self._raw[0]
+        self._raw = [raw] if len(raw) else []
+        n = len(raw)
+        m = n if final else n - _HOLD  # records settled now
+        if m <= 0:
+            return _EMPTY
+        plausible = (raw >= self._min_us) & (raw <= self._max_us)
+        t = raw.astype(np.float64) * 1e-6
+        carry = self._last_plausible
+        if carry is None:
+            if not plausible.any():
+                return self._untrusted(n, plausible) if final else _EMPTY
+            carry = float(t[np.argmax(plausible)])
+        filled = _fill_from(t, plausible, carry)
+        tail = np.full(_NEIGHBOURS, np.inf) if final else _EMPTY
+        padded = np.concatenate((self._ctx, filled, tail))
+        before = _median5(*(padded[j : j + m] for j in range(_NEIGHBOURS)))
+        after = _median5(*(padded[j : j + m] for j in range(_NEIGHBOURS + 1, 2 * _NEIGHBOURS + 1)))
+        f = filled[:m]
+        trusted = plausible[:m] & ~(f < before - _ORDER_SLACK_S) & ~(f > after + _ORDER_SLACK_S)
+        limit = self._limit
+        if limit is None:
+            step = float(np.median(np.abs(np.diff(filled)))) if n > 1 else 0.0
+            limit = max(_EDGE_GAP_S, 100.0 * step)
+        total = self.done + n  # records known so far (the log's length when final)
+        k = min(total, 2 * _NEIGHBOURS + 1)
+        if total >= 3:
+            if self.done == 0:
+                trusted[:k] &= ~(np.abs(f[:k] - np.median(f[:k])) > limit)
+            if final:
+                trusted[m - k :] &= ~(np.abs(f[m - k :] - np.median(f[m - k :])) > limit)
+        good_carry = self._last_good
+        if good_carry is None:
+            if not trusted.any():
+                return self._untrusted(n, plausible) if final else _EMPTY
+            good_carry = self._good0 = float(t[np.argmax(trusted)])
+        good = _fill_from(t[:m], trusted, good_carry)
+        previous = good[0] if self._last_good is None else self._last_good
+        steps = np.diff(np.concatenate(([previous], good)))
+        self.backwards += int(np.count_nonzero(steps[trusted] < -_BACKWARDS_S))
+        cum = np.cumsum(np.concatenate(([self._cum], np.clip(steps, 0.0, None))))[1:]
+        # commit: the held records are judged again with the next ones
+        self._limit, self._cum, self._last_good = limit, float(cum[-1]), float(good[-1])
+        self._last_plausible = float(filled[m - 1])
+        self._ctx = padded[m : m + _NEIGHBOURS]
+        n_plausible = int(np.count_nonzero(plausible[:m]))
+        self.absurd += m - n_plausible
+        self.rejected += n_plausible - int(np.count_nonzero(trusted))
+        self.done += m
+        self._raw = [raw[m:]] if m < n else []
+        return self._good0 + cum
+
+    def _untrusted(self, n: int, plausible: np.ndarray) -> np.ndarray:
+        """The end of a log none of whose times can be trusted: record order, zero duration."""
+        n_plausible = int(np.count_nonzero(plausible))
+        self.absurd += n - n_plausible
+        self.rejected += n_plausible
+        self.done += n
+        self._raw = []
+        return np.zeros(n)
+
+    def clock(self, t_s: np.ndarray) -> LogClock:
+        """A LogClock of these counters (trusted flags are not kept) over the times t_s."""
+        return LogClock(t_s, np.zeros(0, dtype=bool), self.absurd, self.rejected, self.backwards)
+
+
+def _fill_from(values: np.ndarray, keep: np.ndarray, carry: float) -> np.ndarray:
+    """Forward fill as _forward_fill, the values before the first kept one being `carry`."""
+    index = np.where(keep, np.arange(len(values)), -1)
+    np.maximum.accumulate(index, out=index)
+    return np.where(index >= 0, values[np.maximum(index, 0)], carry)

@@ -111,25 +111,7 @@ def scan_chunk(buf, extras, pos, stop, out, count, counters):
     while pos < n and pos < stop:
         end, status = _frame_at(buf, n, pos, extras)
         if status == OK:
-            m = pos + 8
-            out[0, count] = m
-            out[1, count] = end
-            if buf[m] == 0xFE:
-                out[2, count] = buf[m + 5]
-                out[3, count] = buf[m + 3]
-                out[4, count] = buf[m + 4]
-            else:
-                out[2, count] = (
-                    np.int64(buf[m + 7])
-                    | (np.int64(buf[m + 8]) << 8)
-                    | (np.int64(buf[m + 9]) << 16)
-                )
-                out[3, count] = buf[m + 5]
-                out[4, count] = buf[m + 6]
-            stamp = np.int64(0)
-            for i in range(8):
-                stamp = (stamp << 8) | np.int64(buf[pos + i])
-            out[5, count] = stamp
+            _store(buf, pos, end, out, count)
             count += 1
             pos = end
         elif (status == CRC or status == UNKNOWN) and _aligned(buf, n, end, extras):  # noqa: SIM109
@@ -138,3 +120,91 @@ def scan_chunk(buf, extras, pos, stop, out, count, counters):
         else:
             pos = _resync(buf, n, pos, status != BAD, extras, counters)
     return pos, count
+
+
+@njit(cache=True)
+def _resync_window(buf, n, search, garbage_from, looked, extras, counters, stop, final):
+    """`_resync` within one window of the file: (next record start, garbage still running).
+
+    search: the first magic position to try (a record 8 bytes before it); garbage_from: where the
+    skipped bytes began, relative to buf (negative when they began in an earlier window). Not
+    final: only records starting before `stop` are judged (they lie whole in buf); reaching it,
+    the garbage run goes on in the next window, which resumes at `stop`.
+    """
+    limit = n if final else stop + 8
+    while search < limit:
+        byte = buf[search]
+        if byte == 0xFE or byte == 0xFD:
+            _, status = _frame_at(buf, n, search - 8, extras)
+            if status == OK:
+                counters[GARBAGE_RUNS] += 1
+                counters[GARBAGE_BYTES] += search - 8 - garbage_from
+                return search - 8, False
+        search += 1
+    if not final:
+        return search - 8, True
+    if looked:
+        counters[TRUNCATED] += 1
+    else:
+        counters[GARBAGE_RUNS] += 1
+        counters[GARBAGE_BYTES] += n - garbage_from
+    return n, False
+
+
+@njit(cache=True)
+def scan_window(buf, extras, stop, final, out, counters, pending):
+    """`scan_chunk` over one window of a file read piece by piece; returns (next position in
+    buf, frames found). Records starting before `stop` are scanned (all of them when final, buf
+    then reaching the end of the file); a window must reach far enough past `stop` for a record
+    and the few after it that `_aligned` looks at. pending: int64[3], a garbage run carried from
+    window to window: active, its start relative to buf, whether it looked like a record.
+    """
+    n = buf.size
+    pos = 0
+    count = 0
+    if pending[0]:
+        pos, still = _resync_window(buf, n, 8, pending[1], pending[2], extras, counters, stop,
+                                    final)  # fmt: skip
+        if still:
+            return pos, count
+        pending[0] = 0
+    while pos < n and (final or pos < stop):
+        end, status = _frame_at(buf, n, pos, extras)
+        if status == OK:
+            _store(buf, pos, end, out, count)
+            count += 1
+            pos = end
+        elif (status == CRC or status == UNKNOWN) and _aligned(buf, n, end, extras):  # noqa: SIM109
+            counters[BAD_CRC if status == CRC else UNKNOWN_ID] += 1
+            pos = end
+        else:
+            looked = status != BAD
+            following, still = _resync_window(buf, n, pos + 9, pos, looked, extras, counters,
+                                              stop, final)  # fmt: skip
+            if still:
+                pending[0], pending[1], pending[2] = 1, pos, looked
+                return following, count
+            pos = following
+    return pos, count
+
+
+@njit(cache=True)
+def _store(buf, pos, end, out, count):
+    """One valid record's column of `out` (see scan_chunk)."""
+    m = pos + 8
+    out[0, count] = m
+    out[1, count] = end
+    if buf[m] == 0xFE:
+        out[2, count] = buf[m + 5]
+        out[3, count] = buf[m + 3]
+        out[4, count] = buf[m + 4]
+    else:
+        out[2, count] = (
+            np.int64(buf[m + 7]) | (np.int64(buf[m + 8]) << 8) | (np.int64(buf[m + 9]) << 16)
+        )
+        out[3, count] = buf[m + 5]
+        out[4, count] = buf[m + 6]
+    stamp = np.int64(0)
+    for i in range(8):
+        stamp = (stamp << 8) | np.int64(buf[pos + i])
+    out[5, count] = stamp

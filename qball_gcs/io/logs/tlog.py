@@ -82,6 +82,13 @@ class TlogFile:
         values, counts = np.unique(keys, return_counts=True)
         return {(int(v) // 256, int(v) % 256): int(c) for v, c in zip(values, counts, strict=True)}
 
+    def heartbeat_senders(self) -> dict[tuple[int, int], tuple[int, object]]:
+        """(sysid, compid) -> (heartbeats it sent, its first one), senders in order."""
+        return {
+            sender: (count, next(self.iter_messages(["HEARTBEAT"], sender=sender))[1])
+            for sender, count in self.sender_counts("HEARTBEAT").items()
+        }
+
     def window_mask(self, from_s: float | None = None, to_s: float | None = None) -> np.ndarray:
         """Records whose log time, in seconds since the first record, is in [from_s, to_s]."""
         return window_mask(self.clock.t_s, self.t0_s, from_s, to_s)
