@@ -111,16 +111,20 @@ class TlogFile:
         if sender is not None:
             wanted &= (self.frames.sysid == sender[0]) & (self.frames.compid == sender[1])
         chosen = np.flatnonzero(wanted)
-        data, decode = self.data, decoder.decode
-        for first, size, t_s in zip(
-            self.frames.start[chosen].tolist(),
-            self.frames.length[chosen].tolist(),
-            self.clock.t_s[chosen].tolist(),
-            strict=True,
-        ):
-            message = decode(data[first : first + size])
-            message._timestamp = t_s
-            yield t_s, message
+        yield from decode_frames(
+            decoder, self.data, self.frames.start[chosen], self.frames.length[chosen],
+            self.clock.t_s[chosen],
+        )  # fmt: skip
+
+
+def decode_frames(decoder: FrameDecoder, data: bytes, first, size, t_s):
+    """(t_s, message) for the frames at offsets `first` (arrays) of data, stamped `_timestamp`
+    as pymavlink's reader stamps them."""
+    decode = decoder.decode
+    for at, length, t in zip(first.tolist(), size.tolist(), t_s.tolist(), strict=True):
+        message = decode(data[at : at + length])
+        message._timestamp = t
+        yield t, message
 
 
 def read_tlog(

@@ -21,7 +21,7 @@ from pathlib import Path
 import numpy as np
 
 from qball_gcs.io.logs import mavframes_jit as jit
-from qball_gcs.io.logs.logclock import StreamClock
+from qball_gcs.io.logs.logclock import StreamClock, window_mask
 from qball_gcs.io.logs.logfile import LogError, check_log_path
 from qball_gcs.io.logs.mavdecode import FrameDecoder
 from qball_gcs.io.logs.mavframes import (
@@ -31,6 +31,7 @@ from qball_gcs.io.logs.mavframes import (
     ScanCounts,
     crc_extra_array,
 )
+from qball_gcs.io.logs.tlog import decode_frames
 
 DEFAULT_DIALECT = "ardupilotmega"
 CHUNK_BYTES = 1 << 20  # a window of the file: 1 MiB
@@ -201,13 +202,7 @@ class TlogStream:
                 self.heartbeats[sender] = [count, message]
 
     def in_window(self, piece: Piece, from_s: float | None, to_s: float | None) -> np.ndarray:
-        rel = piece.t_s - self.t0_s
-        mask = np.ones(len(rel), dtype=bool)
-        if from_s is not None:
-            mask &= rel >= from_s
-        if to_s is not None:
-            mask &= rel <= to_s
-        return mask
+        return window_mask(piece.t_s, self.t0_s, from_s, to_s)
 
     def window_summary(self, from_s: float | None, to_s: float | None):
         """(messages, first time, last time, Counter of ids) of the records in the window."""
@@ -244,7 +239,6 @@ class TlogStream:
         """(log time [Unix s], pymavlink message) for the named types, in file order (a pass)."""
         decoder = self.decoder()
         ids = np.array(sorted(decoder.ids_of(names)), dtype=np.int64)
-        decode = decoder.decode
         for piece in self.pieces():
             wanted = np.isin(piece.msg_id, ids)
             if from_s is not None or to_s is not None:
@@ -252,16 +246,10 @@ class TlogStream:
             if sender is not None:
                 wanted &= (piece.sysid == sender[0]) & (piece.compid == sender[1])
             chosen = np.flatnonzero(wanted)
-            data, base = piece.data, piece.base
-            for first, size, t_s in zip(
-                (piece.start[chosen] - base).tolist(),
-                piece.length[chosen].tolist(),
-                piece.t_s[chosen].tolist(),
-                strict=True,
-            ):
-                message = decode(data[first : first + size])
-                message._timestamp = t_s
-                yield t_s, message
+            yield from decode_frames(
+                decoder, piece.data, piece.start[chosen] - piece.base, piece.length[chosen],
+                piece.t_s[chosen],
+            )  # fmt: skip
 
 
 def open_tlog(
