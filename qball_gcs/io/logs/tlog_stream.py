@@ -153,6 +153,10 @@ class TlogStream:
         # (sysid, compid) -> [heartbeats, the first one decoded]
         self.heartbeats: dict[tuple[int, int], list] = {}
 
+    @property
+    def duration_s(self) -> float:
+        return self.t_end_s - self.t0_s
+
     def decoder(self) -> FrameDecoder:
         return FrameDecoder(self.dialect)
 

@@ -33,7 +33,7 @@ from qball_gcs.core.telemetry import (
 )
 from qball_gcs.io.codec import enum_name
 from qball_gcs.io.logs.logclock import LogClock, clean_times, window_mask
-from qball_gcs.io.logs.logfile import LogError, read_log_bytes
+from qball_gcs.io.logs.logfile import LogError, check_log_path
 from qball_gcs.shared.rotations import euler_from_quaternion
 
 # What each sample kind is built from (for `missing` in a summary).
@@ -137,14 +137,17 @@ class UlogFile:
 
 def read_ulog(path: str | Path) -> UlogFile:
     """Parse a ULog. Raises LogError (one line) for a missing, empty or unreadable file."""
-    path = Path(path)
-    data = read_log_bytes(path)
+    path = check_log_path(path)
     from pyulog import ULog
 
     printed = io.StringIO()
     try:
-        with contextlib.redirect_stdout(printed):
-            ulog = ULog(io.BytesIO(data))
+        # pyulog reads from the open file: the raw bytes are not held beside what it parses
+        # (it still holds every logged topic in memory: ULog memory grows with the file)
+        with path.open("rb") as handle, contextlib.redirect_stdout(printed):
+            ulog = ULog(handle)
+    except OSError as exc:
+        raise LogError(f"{path}: cannot read: {exc.strerror or exc}") from None
     except Exception as exc:  # pyulog raises assorted errors on damaged input; all mean "bad log"
         raise LogError(f"{path}: not a readable ULog ({type(exc).__name__}: {exc})") from None
     if not ulog.data_list:
