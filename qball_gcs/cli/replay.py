@@ -138,7 +138,7 @@ def _export(args: argparse.Namespace, pipeline) -> None:
     from qball_gcs.plots.telemetry import plot_telemetry
 
     log = open_log(args.file)
-    samples = list(iter_telemetry(log, args.from_s, args.to_s))
+    samples = _Telemetry(log, args.from_s, args.to_s)
     trace = getattr(pipeline, "trace", None)
     estimates = None
     if trace is not None and len(trace.t_vehicle_s):
@@ -151,6 +151,16 @@ def _export(args: argparse.Namespace, pipeline) -> None:
         plot_telemetry(
             samples, args.plot, log.t0_s, title=Path(args.file).name, estimates=estimates
         )
+
+
+class _Telemetry:
+    """The log's telemetry, read from the file again for each pass rather than held."""
+
+    def __init__(self, log, from_s, to_s):
+        self.log, self.from_s, self.to_s = log, from_s, to_s
+
+    def __iter__(self):
+        return iter_telemetry(self.log, self.from_s, self.to_s)
 
 
 def format_summary(summary: dict) -> str:

@@ -10,6 +10,7 @@ import math
 from collections.abc import Iterable
 from pathlib import Path
 
+from qball_gcs.core.decimate import DecimatedSeries
 from qball_gcs.core.telemetry import (
     AttitudeSample,
     MotorOutputSample,
@@ -18,6 +19,7 @@ from qball_gcs.core.telemetry import (
 )
 
 _MAX_OUTPUTS_DRAWN = 8
+PLOT_POINTS = 20_000  # per panel; a longer log is drawn from evenly spaced samples
 
 
 def plot_telemetry(
@@ -32,7 +34,8 @@ def plot_telemetry(
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
 
-    position, attitude, motors = [], [], []
+    # a log of any length: evenly decimated to what a figure can show
+    position, attitude, motors = (DecimatedSeries(PLOT_POINTS) for _ in range(3))
     for t_log_s, sample in samples:
         t = t_log_s - t0_s
         if isinstance(sample, PositionSample):
