@@ -34,7 +34,7 @@ from pathlib import Path
 
 LEG_PATTERN = ((-1.5, 0.0), (0.0, 0.0), (0.0, 1.5), (0.0, 0.0))  # (north_m, east_m) from home
 WARM_UP_S = 600.0  # vehicle seconds after the first leg: the records' budgets are full by then
-LEG_S = 10.5  # about one leg's simulated time (5.5 s settling, settle_s, hold): sizes the mission
+LEG_S = 8.4  # one leg's simulated time, as flown (5.5 s settling, settle_s): sizes the mission
 
 
 def free_udp_port() -> int:
