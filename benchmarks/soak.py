@@ -70,6 +70,8 @@ class Events:
         self.t_vehicle_s: float | None = None
         self.first_leg_s: float | None = None
         self.legs_done = 0
+        self.legs: set[str] = set()
+        self.max_error_m = 0.0  # a flight gone wrong (a stalled stream at speed-up) shows here
         self.last: dict = {}
         self.kinds: dict[str, int] = {}
         self._thread = threading.Thread(target=self._read, args=(stream,), daemon=True)
@@ -87,8 +89,10 @@ class Events:
                 self.t_vehicle_s = event["t_vehicle_s"]
             if name == "leg_started" and self.first_leg_s is None:
                 self.first_leg_s = time.monotonic()
-            if name == "leg_done":
+            if name == "leg_done" and event.get("leg") not in self.legs:
+                self.legs.add(event.get("leg"))  # once per leg (the first report of it)
                 self.legs_done += 1
+                self.max_error_m = max(self.max_error_m, event.get("error_m") or 0.0)
             self.last = event
 
 
@@ -167,6 +171,7 @@ def soak(args) -> dict:
         "style": args.style,
         "legs_planned": legs,
         "legs_done": events.legs_done,
+        "max_leg_error_m": round(events.max_error_m, 4),
         "exit": gcs.returncode,
         "last_event": events.last.get("event"),
         "vehicle_s_flown": None if t_first is None else round(t_last - t_first, 1),
