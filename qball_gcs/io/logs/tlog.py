@@ -82,6 +82,13 @@ class TlogFile:
         values, counts = np.unique(keys, return_counts=True)
         return {(int(v) // 256, int(v) % 256): int(c) for v, c in zip(values, counts, strict=True)}
 
+    def heartbeat_senders(self) -> dict[tuple[int, int], tuple[int, object]]:
+        """(sysid, compid) -> (heartbeats it sent, its first one), senders in order."""
+        return {
+            sender: (count, next(self.iter_messages(["HEARTBEAT"], sender=sender))[1])
+            for sender, count in self.sender_counts("HEARTBEAT").items()
+        }
+
     def window_mask(self, from_s: float | None = None, to_s: float | None = None) -> np.ndarray:
         """Records whose log time, in seconds since the first record, is in [from_s, to_s]."""
         return window_mask(self.clock.t_s, self.t0_s, from_s, to_s)
@@ -104,16 +111,20 @@ class TlogFile:
         if sender is not None:
             wanted &= (self.frames.sysid == sender[0]) & (self.frames.compid == sender[1])
         chosen = np.flatnonzero(wanted)
-        data, decode = self.data, decoder.decode
-        for first, size, t_s in zip(
-            self.frames.start[chosen].tolist(),
-            self.frames.length[chosen].tolist(),
-            self.clock.t_s[chosen].tolist(),
-            strict=True,
-        ):
-            message = decode(data[first : first + size])
-            message._timestamp = t_s
-            yield t_s, message
+        yield from decode_frames(
+            decoder, self.data, self.frames.start[chosen], self.frames.length[chosen],
+            self.clock.t_s[chosen],
+        )  # fmt: skip
+
+
+def decode_frames(decoder: FrameDecoder, data: bytes, first, size, t_s):
+    """(t_s, message) for the frames at offsets `first` (arrays) of data, stamped `_timestamp`
+    as pymavlink's reader stamps them."""
+    decode = decoder.decode
+    for at, length, t in zip(first.tolist(), size.tolist(), t_s.tolist(), strict=True):
+        message = decode(data[at : at + length])
+        message._timestamp = t
+        yield t, message
 
 
 def read_tlog(
