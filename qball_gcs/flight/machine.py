@@ -289,6 +289,8 @@ class FlightMachine:
         actions: list[Action] = []
         if self.phase is Phase.LEG:
             actions += self._end_leg(tick)
+            # hover at the target while it settles: the leg is over, and said so once
+            self._enter(Phase.HOVER, tick.t_s)
         returning = self._faults is not None and self._faults.returning_home
         if returning or self._leg_index + 1 >= len(self.targets):
             return actions + self._land(tick, Outcome.COMPLETE, "")

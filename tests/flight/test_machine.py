@@ -118,6 +118,23 @@ def test_a_mission_flies_take_off_leg_and_landing(qball):
     assert not machine.airborne and not vehicle.armed
 
 
+class LaggingVehicle(PerfectVehicle):
+    """Flies the reference 0.5 m off in north: never within hold_tolerance_m of a target."""
+
+    def pose(self):
+        x, y, z, psi = super().pose()
+        return (x + 0.5, y, z, psi) if z > self.z_floor else (x, y, z, psi)
+
+
+def test_a_leg_that_does_not_settle_is_done_once_then_the_next_starts(qball):
+    machine = fm.FlightMachine(mission(legs=[{"north_m": -1.5}, {"north_m": 0.0}]), qball)
+    vehicle = LaggingVehicle(machine)
+    finish = vehicle.fly(until_s=240.0)
+    assert finish.outcome is fm.Outcome.COMPLETE
+    assert vehicle.events.count("leg_done") == 2  # not once a tick while it waits to settle
+    assert vehicle.events.count("leg_started") == 3  # take-off and two legs
+
+
 def test_a_mission_out_of_limits_is_refused_before_arming(qball):
     machine = fm.FlightMachine(mission(limits={"theta_max_deg": 10.0, "u_max": 0.02}), qball)
     vehicle = PerfectVehicle(machine)
