@@ -1,5 +1,5 @@
 """`connect` against qball-sitl through a lossy UDP relay (tests/integration/lossy_relay.py),
-at 2x (diagnosis runs up to 3x): a healthy Fig 1(a) over a bad radio raises no alarm and
+at 2.5x (diagnosis runs up to 3x): a healthy Fig 1(a) over a bad radio raises no alarm and
 arrives; a fault injected over a fair radio is found. The 20-flight goal is in lockstep
 (tests/sitl/test_lossy_radio.py)."""
 
@@ -13,7 +13,7 @@ from integration.sitl_runner import sitl_process
 from integration.test_connect_sitl import gcs_process
 from sitl.channel import ChannelSpec
 
-SPEEDUP = 2.0  # diagnosis follows up to 3x; the fault (31.5 s) must find it airborne
+SPEEDUP = 2.5  # diagnosis follows up to 3x; the fault (31.5 s) must find it airborne
 BAD_RADIO = ChannelSpec(loss=0.25, latency_s=0.15, jitter_s=0.05, duplicate=0.01)
 FAIR_RADIO = ChannelSpec(loss=0.10, latency_s=0.05, jitter_s=0.02, duplicate=0.01)
 ALARMS = ("fault_detected", "fault_identified", "model_mismatch", "decision")

@@ -98,12 +98,8 @@ def home_before(messages, t_vehicle_s: float):
     return home
 
 
-@second_flight_on_failure
-def test_cold_start_fig1a(tmp_path):
-    """From power-on without the fast-align shortcut: wait, say why, arm once valid, fly."""
-    with running_px4(tmp_path, fast_align=False, speed=COLD_SPEED, params=SIH_NOISE) as px4:
-        code, stderr, gcs = fly_px4(tmp_path, px4)
-    assert_flown_home_relative(code, stderr, gcs, tmp_path)
+def assert_waited_for_a_cold_estimate(gcs) -> None:
+    """From power-on without the fast-align shortcut: it waited, said why, armed once valid."""
     waiting = gcs.named("waiting")
     assert waiting, "connected to a cold PX4 and did not wait"
     assert len(waiting) <= 12, [w["reason"] for w in waiting]  # on change and every 10 s
@@ -254,13 +250,17 @@ def fly_with_diagnosis(tmp_path: Path, vehicle: str):
     assert code == 0, (stderr, [e for e in gcs.events if e["event"] in ALARMS])
     assert kinds[-1] == "mission_complete", kinds
     assert gcs.named("leg_done")[0]["error_m"] < PX4_HOVER_M
+    assert_flown_home_relative(code, stderr, gcs, tmp_path)
+    assert_waited_for_a_cold_estimate(gcs)
     return kinds, gcs
 
 
 @second_flight_on_failure
 def test_identified_model_diagnoses_a_healthy_px4_flight_without_alarm(tmp_path):
-    """The preset identified from a healthy PX4 SIH flight, diagnosis on over Fig 1(a): it
-    starts at lift-off and raises nothing, nothing lands the vehicle, the mission completes.
+    """The preset identified from a healthy PX4 SIH flight, diagnosis on over Fig 1(a) from a
+    cold start (both flights here also check the cold start and the home-relative leg: see
+    fly_with_diagnosis): it starts at lift-off and raises nothing, nothing lands the vehicle,
+    the mission completes.
 
     Not asserted: that the model-fit check accepts the preset. It did in 3 of 5 flights here;
     in the other 2 diagnosis started while PX4 still had the vehicle on the ground (its land
