@@ -96,7 +96,8 @@ class TelemetryQuality:
         self.tuning = tuning or QualityTuning()
         self._streams = {name: _StreamWindow() for name in streams}
         self._newest_s: float | None = None
-        self._lateness: deque[tuple[float, float]] = deque()  # (newest stamp, lateness [s])
+        # (newest stamp, lateness [s]), lateness decreasing: the window's largest is the first
+        self._lateness: deque[tuple[float, float]] = deque()
 
     def reset(self) -> None:
         self.__init__(tuple(self._streams), self.tuning)
@@ -106,7 +107,11 @@ class TelemetryQuality:
         if self._newest_s is None or t_s > self._newest_s:
             self._newest_s = t_s
         elif self._newest_s - t_s > 0.0:
-            self._lateness.append((self._newest_s, self._newest_s - t_s))
+            late_s = self._newest_s - t_s
+            lateness = self._lateness
+            while lateness and lateness[-1][1] <= late_s:
+                lateness.pop()  # outlived by a later, larger lateness: never the maximum again
+            lateness.append((self._newest_s, late_s))
         window = self._streams.get(stream)
         if window is None:
             return True
@@ -138,7 +143,7 @@ class TelemetryQuality:
         lateness = self._lateness
         while lateness and lateness[0][0] < self._newest_s - self.tuning.window_s:
             lateness.popleft()
-        return max((late for _, late in lateness), default=0.0)
+        return lateness[0][1] if lateness else 0.0
 
     def nominal_interval_s(self, stream: str) -> float | None:
         stamps = self._streams[stream].stamps
