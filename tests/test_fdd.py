@@ -11,7 +11,10 @@ from scipy.spatial.transform import Rotation
 from qball_gcs.core.fdd.frames import ModelFrameConverter
 from qball_gcs.core.fdd.pipeline import FaultPipeline
 from qball_gcs.core.fdd.settings import FddSettings
+from qball_gcs.core.fdd.tracking import TrackingTuning
 from qball_gcs.core.telemetry import AttitudeSample, MotorOutputSample, PositionSample
+from qball_gcs.core.ukf import RotorLossEstimator
+from qball_gcs.flight.status_texts import status_text
 from tests.core.closed_loop import Scenario, flyable_vehicle, simulate
 from tests.fdd_telemetry import status, telemetry_samples, without
 
@@ -211,3 +214,93 @@ def test_end_stops_diagnosis_for_good(vehicle, rotor2_run):
     assert pipeline.feed_all(after) == [] and not pipeline.running
     # the same samples without end(): the fault is found (the test can fail)
     assert of(FaultPipeline(vehicle, settings=IN_AIR).feed_all(samples), "fault_identified")
+
+
+def test_model_mismatch_is_one_event_per_episode_with_its_count(vehicle, rotor2_run):
+    """A second rotor alarming while rotor 2's fault is being diagnosed (a monitor made to say so
+    0.5 s after the fault, as a model that does not fit would): one model_mismatch when the
+    episode ends, counting every alarm in it, not one per alarm."""
+    from collections import deque
+
+    from qball_gcs.core.fault import FaultDetected, FaultMonitor
+
+    t_second_s = BOOT_S + T_FAULT_S + 0.5
+
+    class SecondRotorToo(FaultMonitor):
+        def step(self, t_s, loss, loss_sigma):
+            events = super().step(t_s, loss, loss_sigma)
+            if t_s >= t_second_s and 3 not in self._detected:
+                self._detected[3] = FaultDetected(3, float(t_s))
+                self._windows[3] = deque()
+                events = (*events, self._detected[3])
+            return events
+
+    samples = telemetry_samples(rotor2_run, vehicle, boot_s=BOOT_S)
+    pipeline = FaultPipeline(vehicle, settings=IN_AIR, monitor_cls=SecondRotorToo)
+    events = pipeline.feed_all(samples)
+    alarms = [e for e in events if e["event"] in ("fault_detected", "fault_identified")]
+    assert [(e["event"], e["rotor"]) for e in alarms[:2]] == [
+        ("fault_detected", 2),
+        ("fault_detected", 3),
+    ]
+    in_episode = alarms[1:]  # from the second rotor's alarm on
+    assert len(in_episode) >= 2  # rotor 2 is identified in it, at least
+    [mismatch] = of(events, "model_mismatch")
+    assert mismatch["rotors"] == [2, 3] and mismatch["count"] == len(in_episode)
+    assert mismatch["t_start_s"] == in_episode[0]["t_vehicle_s"] == mismatch["t_vehicle_s"]
+    assert mismatch["t_end_s"] == in_episode[-1]["t_vehicle_s"]
+    assert events.index(mismatch) > events.index(in_episode[-1])  # reported when it ends
+
+
+# ---- the tracking check (core/fdd/tracking.py): a filter that has lost track ---------------
+
+
+def _losing_track(from_s, to_s):
+    """The estimator, but its innovations 1000 times their scatter between two vehicle times
+    (what a filter that has lost track reports)."""
+
+    class Losing(RotorLossEstimator):
+        def update_stacked(self, t_s, **measurements):
+            used = super().update_stacked(t_s, **measurements)
+            if used and from_s <= t_s < to_s:
+                self.last_nis_per_dim["stacked"] *= 1000.0
+            return used
+
+    return Losing
+
+
+def test_a_fault_transient_does_not_pause(vehicle, rotor2_run):
+    samples = telemetry_samples(rotor2_run, vehicle, boot_s=BOOT_S)
+    events = FaultPipeline(vehicle, settings=IN_AIR).feed_all(samples)
+    assert not of(events, "fdd_paused")
+    assert [e["rotor"] for e in of(events, "fault_detected")] == [2]
+
+
+def test_lost_track_pauses_once_and_resumes_when_it_tracks(vehicle, rotor2_run):
+    # lost after the model-fit window (2 s), tried again soon, so that it resumes before the fault
+    tracking = TrackingTuning(window_s=1.0, retry_after_s=0.5)
+    settings = IN_AIR.model_copy(update={"tracking": tracking, "restored_after_s": 0.5})
+    cls = _losing_track(BOOT_S + 2.1, BOOT_S + 3.0)
+    samples = telemetry_samples(rotor2_run, vehicle, boot_s=BOOT_S)
+    events = FaultPipeline(vehicle, settings=settings, estimator_cls=cls).feed_all(samples)
+    paused, resumed = of(events, "fdd_paused"), of(events, "fdd_resumed")
+    assert len(paused) == 1 and len(resumed) == 1
+    assert paused[0]["cause"] == resumed[0]["cause"] == "model_misfit"
+    assert paused[0]["median_nis_per_dim"] > 5.0 and paused[0]["reason"]
+    assert "telemetry" in paused[0]  # the same shape as the other pauses
+    assert BOOT_S + 2.5 <= paused[0]["t_vehicle_s"] <= BOOT_S + 2.7  # half the window missed
+    # restarted after the retry delay and good telemetry, resumed after a full good window
+    assert paused[0]["t_vehicle_s"] + 1.5 <= resumed[0]["t_vehicle_s"] < BOOT_S + T_FAULT_S
+    assert [e["rotor"] for e in of(events, "fault_detected")] == [2]
+    assert BOOT_S + T_FAULT_S <= of(events, "fault_detected")[0]["t_vehicle_s"] <= BOOT_S + 5.5
+    assert status_text({"event": "fdd_paused", **paused[0]})[1].endswith("model misfit")
+
+
+def test_a_model_that_keeps_missing_stays_paused_without_alarms(vehicle, rotor2_run):
+    settings = IN_AIR.model_copy(update={"tracking": TrackingTuning(retry_after_s=0.5)})
+    cls = _losing_track(BOOT_S + 2.1, math.inf)  # after the model-fit window
+    samples = telemetry_samples(rotor2_run, vehicle, boot_s=BOOT_S)
+    events = FaultPipeline(vehicle, settings=settings, estimator_cls=cls).feed_all(samples)
+    assert [e["cause"] for e in of(events, "fdd_paused")] == ["model_misfit"]  # retried quietly
+    assert not of(events, "fdd_resumed")
+    assert not of(events, "fault_detected") and not of(events, "model_mismatch")

@@ -114,6 +114,7 @@ _PAUSE_CAUSE = {  # fdd_paused's causes (core/fdd/pipeline.py, flight/fault_supe
     "clock_rate": "simulator too fast",
     "stream_gap": "telemetry gap",
     "telemetry_poor": "telemetry too poor",
+    "model_misfit": "model misfit",
 }
 
 _RENDER = {

@@ -47,6 +47,13 @@ What the estimator expects and how the pipeline gives it that:
   fault may be raised; the hover output and the loss estimates must show the model explains
   this vehicle. If they do not, `fdd_not_applicable` says by how much and diagnosis stays off:
   a misfit never lands a healthy vehicle.
+- Tracking (`core/fdd/tracking.py`): after that window the estimator must go on explaining the
+  data (median NIS per value over `tracking.window_s`, body rates a vehicle can have). When it
+  has lost track, `fdd_paused` {cause: "model_misfit", reason, median_nis_per_dim,
+  max_body_rate_rad_s, telemetry} and no alarm; it is tried again `tracking.retry_after_s` later
+  and `fdd_resumed` once a restarted estimator has tracked for a full window (a retry that
+  misses stays in the same pause; a landing ends it). Off once a fault is found: the fault's
+  transient is no misfit.
 - Single fault: once a rotor alarms, the estimator holds the other losses at 0
   (`RotorLossEstimator.isolate`), the paper's one-fault hypothesis; two rotors crossing at once
   are still reported as `model_mismatch`.
@@ -68,6 +75,7 @@ from qball_gcs.core.fdd.frames import ModelFrameConverter
 from qball_gcs.core.fdd.model_fit import ModelFitCheck
 from qball_gcs.core.fdd.quality import TelemetryQuality
 from qball_gcs.core.fdd.settings import FddSettings
+from qball_gcs.core.fdd.tracking import TrackingCheck
 from qball_gcs.core.params import VehicleParams
 from qball_gcs.core.ukf import RotorLossEstimator, UkfTuning
 
@@ -256,6 +264,9 @@ class FaultPipeline:
         self._armed: bool | None = None
         self._not_applicable: str | None = None  # the vehicle type, when it is no quadrotor
         self._fit = ModelFitCheck(self._hover_pwm, self.settings.model_fit)
+        self._tracking = TrackingCheck(self.settings.tracking)
+        self._probation = False  # restarted after a misfit: no alarm until it tracks again
+        self._retry_at_s = -math.inf  # after a misfit, the estimator is not tried before
         self._low_since_s: float | None = None
         self._converter.reset()
         self._ground_z_m = math.inf  # lowest height seen while not estimating: the ground
@@ -388,6 +399,8 @@ class FaultPipeline:
         nis = estimator.last_nis_per_dim.get("stacked", 0.0)
         if self._degraded and nis > self.settings.quiet_nis_per_dim:
             self._quiet_until_s = estimate.t_s + self.settings.input_step_settle_s
+        if self._lost_track(estimate, nis, events):
+            return
         if not self._model_fits(estimate, events) or estimate.t_s < self._quiet_until_s:
             return
         for event in self._monitor.observe(estimate):
@@ -395,6 +408,40 @@ class FaultPipeline:
             self._check_mismatch(event.t_vehicle_s, events)
             if isinstance(event, FaultDetected) and len(self._monitor.detected) == 1:
                 estimator.isolate(event.rotor)
+
+    def _lost_track(self, estimate, nis: float, events: list) -> bool:
+        """Feed the tracking check (core/fdd/tracking.py); True while no alarm may be raised:
+        the estimator has lost track (diagnosis pauses, once, with cause model_misfit), or it
+        was restarted after that and has not yet shown a full window that it tracks again
+        (then fdd_resumed). After a fault is found the check is off: the fault's transient and
+        the one-fault hypothesis's estimate are not a misfit."""
+        tuning = self.settings.tracking
+        if tuning.window_s <= 0.0 or self._monitor.detected:
+            return False
+        t_s = estimate.t_s
+        verdict = self._tracking.observe(t_s, nis, estimate.state[model.IP : model.IR + 1])
+        if self._fit.verdict is None and self.settings.model_fit.window_s > 0.0:
+            return False  # the model-fit check judges the start, and says more when it misses
+        if not verdict.tracking:
+            self._retry_at_s = t_s + tuning.retry_after_s
+            if self._probation:  # still lost: the pause under way goes on
+                self._probation = False
+                self._halt(t_s, events)
+                return True
+            figures = {"median_nis_per_dim": round(verdict.median_nis_per_dim, 2),
+                       "max_body_rate_rad_s": round(verdict.max_body_rate_rad_s, 1)}  # fmt: skip
+            self._pause(t_s, "model_misfit", verdict.reason, events, **figures)
+            return True
+        if not self._probation:
+            return False
+        if not self._tracking.judged:
+            return True
+        self._probation = False
+        paused, self._paused = self._paused, None
+        events.append({"event": "fdd_resumed", "cause": paused["cause"],
+                       "paused_s": round(t_s - paused["t_vehicle_s"], 3),
+                       "t_vehicle_s": t_s})  # fmt: skip
+        return False
 
     def _model_fits(self, estimate, events: list) -> bool:
         """Feed the model-fit check; True once the model has been found to fit this vehicle."""
@@ -517,6 +564,8 @@ class FaultPipeline:
             return
         if any(s.missing for s in self._streams.values()):
             return
+        if self._misfit_paused() and self._waits_after_misfit(t_s, mean_pwm, events):
+            return
         if self._paused is not None and not self._good_enough(t_s):
             return
         lifted = self._lifted()  # called on every input: it keeps track of the ground
@@ -533,6 +582,24 @@ class FaultPipeline:
         if t_s - self._high_since_s >= self.settings.airborne_settle_s:
             self._took_off = False  # started in the air: where the ground is, is not known
             self._start(t_s, events)
+
+    def _misfit_paused(self) -> bool:
+        return self._paused is not None and self._paused["cause"] == "model_misfit"
+
+    def _waits_after_misfit(self, t_s: float, mean_pwm: float, events: list) -> bool:
+        """Paused on a misfit: not retried before `tracking.retry_after_s` (no pause and
+        resume floods); a landing meanwhile ends the pause (fdd_stopped). True: no start."""
+        low = mean_pwm < self.settings.airborne_stop_fraction * self._hover_pwm
+        if not low:
+            self._low_since_s = None
+        elif self._low_since_s is None:
+            self._low_since_s = t_s
+        on_ground = self._on_ground()
+        if on_ground or (low and t_s - self._low_since_s >= self.settings.airborne_stop_hold_s):
+            self._down = on_ground
+            self._stop(t_s, "landed while diagnosis was paused", events)
+            return True
+        return t_s < self._retry_at_s
 
     def _on_ground(self) -> bool:
         """Down at the height it lifted off from (a landing, or a fall): the model, which has
@@ -576,8 +643,13 @@ class FaultPipeline:
         detected = self._monitor.detected
         if len(detected) == 1:  # a fault found before the pause: still the one hypothesis
             self._estimator.isolate(next(iter(detected)))
+        if self._misfit_paused():  # fdd_resumed once it is seen to track again
+            self._probation = True
+            self._tracking.reset()
+            return
         paused, self._paused = self._paused, None
         if paused is None:
+            self._tracking.reset()
             events.append({"event": "fdd_started", "t_vehicle_s": t_s})
             return
         events.append({"event": "fdd_resumed", "cause": paused["cause"],
@@ -593,6 +665,7 @@ class FaultPipeline:
                 events.append({"event": "fdd_stopped", "reason": reason, "t_vehicle_s": t_s})
             return
         self._halt(t_s, events)
+        self._paused, self._probation = None, False  # a stop ends a misfit pause on probation
         events.append({"event": "fdd_stopped", "reason": reason, "t_vehicle_s": t_s})
 
     def _halt(self, t_s: float, events: list) -> None:
@@ -636,6 +709,9 @@ class FaultPipeline:
         """Too poor to diagnose on: no estimate, no alarm, and say so once per gap; the
         estimator restarts from the measurements when telemetry is good again."""
         self._halt(t_s, events)
+        if self._probation:  # on trial after a misfit: that pause goes on, no second one
+            self._probation = False
+            return
         self._good_since_s = None
         if "telemetry" not in figures:
             figures["telemetry"] = self._quality.verdict(t_s).figures

@@ -23,6 +23,7 @@ from pydantic import BaseModel, ConfigDict, Field, field_validator
 from qball_gcs.core.fault import MonitorTuning
 from qball_gcs.core.fdd.model_fit import ModelFitTuning
 from qball_gcs.core.fdd.quality import QualityTuning
+from qball_gcs.core.fdd.tracking import TrackingTuning
 from qball_gcs.core.ukf_values import UkfTuning
 
 
@@ -96,6 +97,7 @@ class FddSettings(BaseModel):
     monitor: MonitorTuning = MonitorTuning()
     model_fit: ModelFitTuning = ModelFitTuning()
     quality: QualityTuning = QualityTuning()
+    tracking: TrackingTuning = TrackingTuning()
 
     @field_validator("motor_outputs")
     @classmethod
