@@ -15,10 +15,11 @@ Pure: fed once per estimate, in vehicle-time order; `reset()` when the estimator
 
 from __future__ import annotations
 
+import math
+import statistics
 from collections import deque
 from dataclasses import dataclass
 
-import numpy as np
 from pydantic import BaseModel, ConfigDict, Field
 
 
@@ -73,11 +74,13 @@ class TrackingCheck:
             self._nis.append((t_s, float(nis_per_dim)))
         while self._nis and self._nis[0][0] < t_s - self.tuning.window_s:
             self._nis.popleft()
-        rate = float(np.max(np.abs(np.asarray(body_rates_rad_s, float))))
+        # plain Python: this runs on every estimate, and numpy's per-call cost is most of it
+        rates = [abs(float(v)) for v in body_rates_rad_s]
+        rate = max(rates) if all(map(math.isfinite, rates)) else math.inf  # max skips a nan
         full = self.judged
-        median = float(np.median([v for _, v in self._nis])) if full else float("nan")
+        median = statistics.median(v for _, v in self._nis) if full else math.nan
         reasons = []
-        if not np.isfinite(rate) or rate > self.tuning.max_body_rate_rad_s:
+        if rate > self.tuning.max_body_rate_rad_s:
             reasons.append(f"the estimate turns at {rate:.0f} rad/s, which no vehicle does")
         if full and median > self.tuning.max_median_nis_per_dim:
             reasons.append(
