@@ -81,7 +81,7 @@ def test_plan_and_presets_from_an_empty_folder(installed):
 
 def test_demo_and_replay_from_an_empty_folder(installed):
     bin_dir, empty, env = installed
-    demo = _run([str(bin_dir / "qball-gcs"), "demo", "--speedup", "4", "--plot", "fig1a.png",
+    demo = _run([str(bin_dir / "qball-gcs"), "demo", "--speedup", "6", "--plot", "fig1a.png",
                  "--log-dir", "logs", "--json-events"], cwd=empty, env=env)  # fmt: skip
     # JSON lines on stderr (stdout has the summary), after the progress line's escape codes
     lines = [line[line.index("{"):] for line in demo.stderr.splitlines() if "{" in line]
