@@ -26,7 +26,6 @@ from qball_gcs.config.mission import Mission, resolve_plan
 from qball_gcs.config.vehicle import VehicleConfig
 from qball_gcs.core.fault import fault_event
 from qball_gcs.core.fdd.pipeline import FaultPipeline
-from qball_gcs.core.geodesy import GeodeticPoint
 from qball_gcs.core.reference import Trajectory
 from qball_gcs.core.telemetry import AttitudeSample, VehicleStatusSample
 from qball_gcs.flight import machine as fm
@@ -39,7 +38,7 @@ from sitl.plant.sensors import SensorNoise, SensorReadings
 from sitl.plant.simulation import Simulation
 from sitl.vehicle import samples as direct
 from sitl.vehicle import telemetry
-from sitl.vehicle.geo import ORIGIN_ALT_M, ORIGIN_LAT_DEG, ORIGIN_LON_DEG
+from sitl.vehicle.geo import ORIGIN
 
 TICK_S = 0.02  # the executor's poll period, vehicle time
 # The stream rates `connect` asks qball-sitl for (io/vehicle.py) [Hz of vehicle time]
@@ -49,7 +48,7 @@ STREAM_HZ = {
 _STATUS_HZ = 1.0
 _LIMIT_S = 3600.0  # a flight that has not finished in an hour of vehicle time is stuck
 # Where the lockstep vehicle stands and has its home: qball-sitl's geodetic origin.
-HOME = GeodeticPoint(ORIGIN_LAT_DEG, ORIGIN_LON_DEG, ORIGIN_ALT_M)
+HOME = ORIGIN
 
 
 @dataclass
