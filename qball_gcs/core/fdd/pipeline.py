@@ -437,10 +437,7 @@ class FaultPipeline:
         if not self._tracking.judged:
             return True
         self._probation = False
-        paused, self._paused = self._paused, None
-        events.append({"event": "fdd_resumed", "cause": paused["cause"],
-                       "paused_s": round(t_s - paused["t_vehicle_s"], 3),
-                       "t_vehicle_s": t_s})  # fmt: skip
+        events.append(self._resumed(t_s))
         return False
 
     def _model_fits(self, estimate, events: list) -> bool:
@@ -647,14 +644,17 @@ class FaultPipeline:
             self._probation = True
             self._tracking.reset()
             return
-        paused, self._paused = self._paused, None
-        if paused is None:
+        if self._paused is None:
             self._tracking.reset()
             events.append({"event": "fdd_started", "t_vehicle_s": t_s})
             return
-        events.append({"event": "fdd_resumed", "cause": paused["cause"],
-                       "paused_s": round(t_s - paused["t_vehicle_s"], 3),
-                       "t_vehicle_s": t_s})  # fmt: skip
+        events.append(self._resumed(t_s))
+
+    def _resumed(self, t_s: float) -> dict:
+        """The pause under way ends: its fdd_resumed, with its cause and length."""
+        paused, self._paused = self._paused, None
+        return {"event": "fdd_resumed", "cause": paused["cause"],
+                "paused_s": round(t_s - paused["t_vehicle_s"], 3), "t_vehicle_s": t_s}  # fmt: skip
 
     def _stop(self, t_s: float, reason: str, events: list) -> None:
         """Diagnosis over until a new lift-off (landed, disarmed, misfit ...); a pause under
