@@ -56,6 +56,3 @@ class DecimatedSeries(Generic[T]):
 
     def __getitem__(self, index):
         return self._items[index]
-
-    def __bool__(self) -> bool:
-        return bool(self._items)

@@ -154,9 +154,9 @@ def _tlog_summary(log: TlogFile, from_s, to_s, vehicle: LoggedVehicle) -> dict:
 
 def _stream_summary(log: TlogStream, from_s, to_s, vehicle: LoggedVehicle) -> dict:
     """The summary of a streamed tlog: the same keys and values as _tlog_summary."""
-    messages, first_s, last_s, _ = log.window_summary(from_s, to_s)
+    messages, first_s, last_s, ids = log.window_summary(from_s, to_s)  # one pass over a window
     duration_s = (last_s - first_s) if messages else 0.0
-    return _tlog_fields(log, vehicle, messages, duration_s, log.stream_counts(from_s, to_s), log,
+    return _tlog_fields(log, vehicle, messages, duration_s, log.named_counts(ids), log,
                         (from_s, to_s))  # fmt: skip
 
 

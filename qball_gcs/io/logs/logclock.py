@@ -244,10 +244,6 @@ class StreamClock:
         self._raw = []
         return np.zeros(n)
 
-    def clock(self, t_s: np.ndarray) -> LogClock:
-        """A LogClock of these counters (trusted flags are not kept) over the times t_s."""
-        return LogClock(t_s, np.zeros(0, dtype=bool), self.absurd, self.rejected, self.backwards)
-
 
 def _fill_from(values: np.ndarray, keep: np.ndarray, carry: float) -> np.ndarray:
     """Forward fill as _forward_fill, the values before the first kept one being `carry`."""

@@ -82,22 +82,9 @@ def _aligned(buf, n, end, extras):
 
 @njit(cache=True)
 def _resync(buf, n, pos, looked_like_record, extras, counters):
-    search = pos + 9
-    while search < n:
-        byte = buf[search]
-        if byte == 0xFE or byte == 0xFD:
-            _, status = _frame_at(buf, n, search - 8, extras)
-            if status == OK:
-                counters[GARBAGE_RUNS] += 1
-                counters[GARBAGE_BYTES] += search - 8 - pos
-                return search - 8
-        search += 1
-    if looked_like_record:
-        counters[TRUNCATED] += 1
-    else:
-        counters[GARBAGE_RUNS] += 1
-        counters[GARBAGE_BYTES] += n - pos
-    return n
+    """The next record start after a bad one at `pos`, the skipped bytes counted: a window that
+    is the whole rest of the buffer."""
+    return _resync_window(buf, n, pos + 9, pos, looked_like_record, extras, counters, n, True)[0]
 
 
 @njit(cache=True)

@@ -153,10 +153,6 @@ class TlogStream:
         # (sysid, compid) -> [heartbeats, the first one decoded]
         self.heartbeats: dict[tuple[int, int], list] = {}
 
-    @property
-    def duration_s(self) -> float:
-        return self.t_end_s - self.t0_s
-
     def decoder(self) -> FrameDecoder:
         return FrameDecoder(self.dialect)
 
@@ -228,9 +224,12 @@ class TlogStream:
 
     def stream_counts(self, from_s: float | None = None, to_s: float | None = None) -> dict:
         """Message name -> count within the window, most frequent first (as TlogFile's)."""
+        return self.named_counts(self.window_summary(from_s, to_s)[3])
+
+    def named_counts(self, id_counts: Counter) -> dict:
+        """A Counter of message ids (window_summary's) as name -> count, most frequent first."""
         names = self.decoder()
-        counts = self.window_summary(from_s, to_s)[3]
-        by_name = Counter({names.name_of(i): c for i, c in counts.items()})
+        by_name = Counter({names.name_of(i): c for i, c in id_counts.items()})
         return dict(by_name.most_common())
 
     def iter_messages(
