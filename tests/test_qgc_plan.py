@@ -97,6 +97,13 @@ def test_waypoint_yaw_is_kept():
     assert flown.legs[0].yaw_deg == 90.0
 
 
+def test_an_empty_yaw_keeps_the_heading_flown_before():
+    """QGC's empty yaw (null) means "keep the heading", not north: no turn back to 0."""
+    flown = route(plan(item(22, alt=1.0), item(16, lat_lon=at(2, 0), alt=1.0, yaw=90.0),
+                       item(16, lat_lon=at(2, 2), alt=1.0)))  # fmt: skip
+    assert [leg.yaw_deg for leg in flown.legs] == [90.0, 90.0]
+
+
 def test_positions_are_absolute_the_vehicles_home_decides():
     # The vehicle's home is 20 m east of the plan's: the waypoint stays where it is on the map.
     vehicle_home = geodetic_from_ned(0.0, 20.0, -1.0, HOME)

@@ -139,7 +139,7 @@ def resolve_plan(mission: Mission, home: GeodeticPoint) -> tuple[Mission, Route]
     route = resolve_route(mission.qgc_plan, home)
     legs = [
         {"north_m": leg.north_m, "east_m": leg.east_m, "altitude_m": leg.altitude_m,
-         "yaw_deg": leg.yaw_deg or 0.0}
+         "yaw_deg": leg.yaw_deg}
         for leg in route.legs
     ]  # fmt: skip
     fields = {**mission.model_dump(), "altitude_m": route.takeoff_altitude_m, "plan": None}

@@ -110,7 +110,7 @@ class RouteLeg:
     north_m: float
     east_m: float
     altitude_m: float
-    yaw_deg: float | None
+    yaw_deg: float  # QGC's empty yaw keeps the heading flown before
     label: str
 
 
@@ -248,10 +248,10 @@ def resolve_route(plan: QgcPlan, home: GeodeticPoint) -> Route:
             )
     legs: list[RouteLeg] = []
     takeoff_m = None
-    north, east, altitude = 0.0, 0.0, None
+    north, east, altitude, yaw = 0.0, 0.0, None, 0.0
     for item in plan.items:
         if item.command == NAV_RETURN_TO_LAUNCH:
-            legs.append(RouteLeg(0.0, 0.0, _current(altitude, item), None, item.label))
+            legs.append(RouteLeg(0.0, 0.0, _current(altitude, item), yaw, item.label))
             continue
         if item.command != NAV_LAND:
             altitude = _height_above_home_m(item, home)
@@ -262,7 +262,7 @@ def resolve_route(plan: QgcPlan, home: GeodeticPoint) -> Route:
             north, east, _ = ned_from_geodetic_m(GeodeticPoint(*item.position, 0.0), home)
         if item.command == NAV_LAND and item.position is None:
             continue  # land where it is
-        yaw = item.params[3] if math.isfinite(item.params[3]) else None
+        yaw = item.params[3] if math.isfinite(item.params[3]) else yaw
         legs.append(RouteLeg(north, east, _current(altitude, item), yaw, item.label))
     if takeoff_m is None:
         takeoff_m = legs[0].altitude_m
@@ -272,13 +272,12 @@ def resolve_route(plan: QgcPlan, home: GeodeticPoint) -> Route:
 def _moving(legs: list[RouteLeg], takeoff_m: float) -> tuple[RouteLeg, ...]:
     """The legs that go somewhere: a waypoint where the vehicle already is (the first one over
     the take-off point, a land at the last waypoint) is no leg to plan."""
-    kept, at = [], (0.0, 0.0, takeoff_m, None)
+    kept, at = [], (0.0, 0.0, takeoff_m, 0.0)
     for leg in legs:
         here = (leg.north_m, leg.east_m, leg.altitude_m)
-        turns = leg.yaw_deg is not None and leg.yaw_deg != at[3]
-        if math.dist(here, at[:3]) >= SAME_POINT_M or turns:
+        if math.dist(here, at[:3]) >= SAME_POINT_M or leg.yaw_deg != at[3]:
             kept.append(leg)
-            at = (*here, leg.yaw_deg if leg.yaw_deg is not None else at[3])
+            at = (*here, leg.yaw_deg)
     return tuple(kept)
 
 
