@@ -67,9 +67,3 @@ class LossyChannel:
         while queue and queue[0][0] <= t_s:
             out.append(heapq.heappop(queue)[2])
         return out
-
-    def next_arrival_s(self) -> float | None:
-        return self._queue[0][0] if self._queue else None
-
-    def __len__(self) -> int:
-        return len(self._queue)

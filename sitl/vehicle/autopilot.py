@@ -297,9 +297,8 @@ class SimulatedAutopilot:
             if self.sim.landed:
                 self.sim.command_hold()
             else:
-                self._rtl = ReturnToLaunch(
-                    self.params, self.readings.position_ned_m, self.home_ned_m, self.t_s
-                )
+                position = self.readings.position_ned_m
+                self._rtl = ReturnToLaunch(self.params, position, self.home_ned_m)
                 self._rtl_tick(self.t_s)
         elif mode is FlightMode.LAND:
             self._takeoff_down_m = None

@@ -43,7 +43,7 @@ class ReturnToLaunch:
     """One RTL from where it was engaged. `step(t_s, position)` returns the point to hold now,
     or None once it is time to land (then the autopilot commands the plant's landing)."""
 
-    def __init__(self, params: ParamTable, position_ned_m, home_ned_m, t_s: float):
+    def __init__(self, params: ParamTable, position_ned_m, home_ned_m):
         self.params = params
         self.home_ned_m = tuple(home_ned_m)
         self.down_m = return_down_m(params, tuple(position_ned_m), self.home_ned_m)

@@ -7,7 +7,7 @@ from campaign_specs import TINY, write_spec
 
 from qball_gcs.campaign import warm_up as warm_up_module
 from qball_gcs.campaign.draw import MISMATCHED, draw_flight
-from qball_gcs.campaign.flight import build, run_flight
+from qball_gcs.campaign.flight import build, run_flight, warm_up
 from qball_gcs.campaign.spec import load_spec
 from qball_gcs.campaign.warm_up import WarmUp
 from sitl.plant.sensors import SensorNoise
@@ -55,7 +55,7 @@ def test_a_worker_warms_up_on_the_bundled_specs(name):
     spec = load_spec(name).spec
     seed = spec.seeds(1)[0]
     before = run_flight(spec, None, seed)
-    WarmUp(spec, None).setup(worker=None)
+    warm_up(spec, None)  # itself, not the plugin: that one swallows errors for the flights
     again = run_flight(spec, None, seed)
     assert {k: v for k, v in before.items() if k not in ("wall_s", "cpu_s")} == {
         k: v for k, v in again.items() if k not in ("wall_s", "cpu_s")
