@@ -69,6 +69,8 @@ def test_ardupilot_gcs_failsafe_returns_home_and_lands(tmp_path):
     assert modes[-1] == "RTL" and "GUIDED" in modes
     disarmed = [e for e in events if e["event"] == "armed" and not e["armed"]]
     assert disarmed[-1]["reason"] == "landed"
+    heights = [-m.z for m in messages if m.get_type() == "LOCAL_POSITION_NED"]
+    assert max(heights) > 0.5  # RTL's climb (the mission flies at 0.3 m): not a LAND in place
     final = _last_position(messages)
     assert math.hypot(final.x, final.y) < 0.2  # home, not where the leg was cut
     assert final.z == pytest.approx(0.0, abs=0.05)  # on the ground
