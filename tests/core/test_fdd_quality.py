@@ -3,6 +3,7 @@ duplicates are known by construction."""
 
 from __future__ import annotations
 
+import math
 import random
 
 import pytest
@@ -72,3 +73,56 @@ def test_reorder_depth_and_duplicates():
     assert quality.reorder_depth_s() == pytest.approx(0.1)
     assert quality.arrived("pwm", 0.02) is False  # seen already: a duplicate
     assert quality.counts()["pwm"]["duplicates"] == 1
+
+
+class _Recomputed:
+    """The figures from their definition, recomputed from the whole window at every question:
+    the oracle for the intervals TelemetryQuality keeps up to date as samples arrive. The
+    window ends at the newest stamp of any stream."""
+
+    def __init__(self, window_s):
+        self.window_s, self.stamps, self.newest_s = window_s, [], None
+
+    def arrived(self, t_s, newest_s):
+        if t_s in self.stamps:
+            return False
+        self.stamps = [t for t in sorted([*self.stamps, t_s]) if t >= newest_s - self.window_s]
+        return True
+
+    def figures(self, t_s, tuning):
+        self.stamps = [t for t in self.stamps if t >= t_s - self.window_s]
+        gaps = [b - a for a, b in zip(self.stamps, self.stamps[1:], strict=False)]
+        intervals = sorted(g for g in gaps if g > 1e-6)
+        near = [g for g in intervals if g <= 1.5 * intervals[0]] if intervals else []
+        nominal = near[len(near) // 2] if near else None
+        silence_s = max(0.0, t_s - self.stamps[-1]) if self.stamps else 0.0
+        longest = max([*gaps, silence_s])
+        if nominal is None or len(self.stamps) < 2:
+            return nominal, 0.0, longest, silence_s, len(self.stamps)
+        limit_s = max(tuning.max_gap_s, tuning.max_gap_intervals * nominal)
+        long_gaps = [i for i, g in enumerate(gaps) if g > limit_s]
+        since = self.stamps[long_gaps[-1] + 1 if long_gaps else 0 :]
+        expected = (max(t_s, self.stamps[-1]) - since[0]) / nominal + 1.0
+        return nominal, max(0.0, 1.0 - len(since) / expected), longest, silence_s, len(since)
+
+
+@pytest.mark.parametrize("seed", range(40))
+def test_the_running_figures_equal_the_figures_recomputed_from_the_window(seed):
+    """Lost, late, reordered, duplicated and long-silent samples: every figure of every
+    stream, after every few arrivals, exactly as recomputed from the window's stamps."""
+    rng = random.Random(seed)
+    quality = TelemetryQuality(("pwm", "imu"))
+    oracles = {s: _Recomputed(quality.tuning.window_s) for s in ("pwm", "imu")}
+    t_s, newest_s = 0.0, -math.inf
+    for k in range(600):
+        t_s += rng.choice([0.0, 0.04, 0.5]) if rng.random() < 0.2 else 0.02
+        stream = rng.choice(("pwm", "imu"))
+        late_s = rng.random() * 0.3 if rng.random() < 0.2 else 0.0
+        stamp_s = round(t_s - (3.0 if rng.random() < 0.03 else late_s), 3)
+        newest_s = max(newest_s, stamp_s)
+        assert quality.arrived(stream, stamp_s) == oracles[stream].arrived(stamp_s, newest_s)
+        if k % 5 == 0:
+            for name, oracle in oracles.items():
+                figures = quality.stream(name, t_s)
+                assert (figures.nominal_interval_s, figures.loss, figures.longest_gap_s,
+                        figures.silence_s, figures.samples) == oracle.figures(t_s, quality.tuning)

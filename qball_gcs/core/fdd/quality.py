@@ -20,9 +20,9 @@ the figures. Pure: no I/O, no clock of its own.
 
 from __future__ import annotations
 
+from bisect import bisect_left, bisect_right, insort
 from collections import deque
 from dataclasses import dataclass, field
-from itertools import pairwise
 
 from pydantic import BaseModel, ConfigDict, Field
 
@@ -80,13 +80,59 @@ class Verdict:
 
 
 class _StreamWindow:
-    __slots__ = ("stamps", "last_s", "duplicates", "late")
+    """One stream's stamps over the window, in vehicle-time order without duplicates, with the
+    intervals between consecutive stamps kept as they change: in order (`gaps[i]` is
+    `stamps[i + 1] - stamps[i]`) and sorted (`sorted_gaps`). The figures are judged ten times a
+    second on about a hundred stamps per stream; kept up to date on each arrival (a bisection),
+    they need no pass over the window."""
+
+    __slots__ = ("stamps", "gaps", "sorted_gaps", "last_s", "duplicates", "late")
 
     def __init__(self):
-        self.stamps: deque[float] = deque()  # in vehicle-time order, no duplicates
+        self.stamps: deque[float] = deque()
+        self.gaps: deque[float] = deque()
+        self.sorted_gaps: list[float] = []
         self.last_s: float | None = None
         self.duplicates = 0
         self.late = 0
+
+    def add(self, t_s: float) -> bool:
+        """A stamp arrived; False if it is already there (a duplicate)."""
+        stamps = self.stamps
+        if not stamps or t_s > stamps[-1]:
+            if stamps:
+                self._add_gap(len(self.gaps), t_s - stamps[-1])
+            stamps.append(t_s)
+        elif t_s in stamps:
+            return False
+        else:  # out of order: insert in place (windows are short, this is rare and cheap)
+            index = len(stamps)
+            while index > 0 and stamps[index - 1] > t_s:
+                index -= 1
+            if index > 0:  # it splits the interval before the stamp it precedes
+                self._drop_gap(index - 1)
+                self._add_gap(index - 1, t_s - stamps[index - 1])
+            self._add_gap(index, stamps[index] - t_s)
+            stamps.insert(index, t_s)
+        self.last_s = stamps[-1]
+        return True
+
+    def trim(self, since_s: float) -> None:
+        """Forget the stamps before `since_s`."""
+        stamps = self.stamps
+        while stamps and stamps[0] < since_s:
+            stamps.popleft()
+            if self.gaps:
+                self._drop_gap(0)
+
+    def _add_gap(self, index: int, gap_s: float) -> None:
+        self.gaps.insert(index, gap_s)
+        insort(self.sorted_gaps, gap_s)
+
+    def _drop_gap(self, index: int) -> None:
+        gap_s = self.gaps[index]
+        del self.gaps[index]
+        del self.sorted_gaps[bisect_left(self.sorted_gaps, gap_s)]
 
 
 class TelemetryQuality:
@@ -115,19 +161,10 @@ class TelemetryQuality:
         window = self._streams.get(stream)
         if window is None:
             return True
-        stamps = window.stamps
-        if t_s in stamps:
+        if not window.add(t_s):
             window.duplicates += 1
             return False
-        if not stamps or t_s > stamps[-1]:
-            stamps.append(t_s)
-        else:  # out of order: insert in place (windows are short, this is rare and cheap)
-            index = len(stamps)
-            while index > 0 and stamps[index - 1] > t_s:
-                index -= 1
-            stamps.insert(index, t_s)
-        window.last_s = stamps[-1]
-        self._trim(window, self._newest_s)
+        window.trim(self._newest_s - self.tuning.window_s)
         return True
 
     def late(self, stream: str) -> None:
@@ -146,38 +183,35 @@ class TelemetryQuality:
         return lateness[0][1] if lateness else 0.0
 
     def nominal_interval_s(self, stream: str) -> float | None:
-        stamps = self._streams[stream].stamps
-        intervals = sorted(b - a for a, b in pairwise(stamps) if b - a > 1e-6)
-        if not intervals:
-            return None
         # a lost sample lengthens an interval and none shortens it; the stamps jitter a
-        # little, so: the median of the intervals near the shortest
-        near = [dt for dt in intervals if dt <= 1.5 * intervals[0]]
-        return near[len(near) // 2]
+        # little, so: the median of the intervals near the shortest (above a microsecond)
+        intervals = self._streams[stream].sorted_gaps
+        first = bisect_right(intervals, 1e-6)
+        if first == len(intervals):
+            return None
+        near = bisect_right(intervals, 1.5 * intervals[first]) - first
+        return intervals[first + near // 2]
 
     def stream(self, stream: str, t_s: float) -> StreamQuality:
         """Figures of `stream` over the window ending at vehicle time `t_s`. The loss counts
         from the end of the last long gap on: a gap is judged as a gap (`silence_s`), and one
         that has ended does not hold the loss figure up for a whole window."""
         window = self._streams[stream]
-        self._trim(window, t_s)
-        stamps = list(window.stamps)
+        window.trim(t_s - self.tuning.window_s)
+        stamps, gaps = window.stamps, window.gaps
         nominal = self.nominal_interval_s(stream)
         silence_s = max(0.0, t_s - stamps[-1]) if stamps else 0.0
-        gaps = [b - a for a, b in pairwise(stamps)]
-        longest = max([*gaps, silence_s])
+        longest = max(window.sorted_gaps[-1], silence_s) if gaps else silence_s
         if nominal is None or len(stamps) < 2:
             return StreamQuality(nominal, 0.0, longest, silence_s, len(stamps))
         limit_s = max(self.tuning.max_gap_s, self.tuning.max_gap_intervals * nominal)
-        first = 0
-        for index, gap in enumerate(gaps):
-            if gap > limit_s:
-                first = index + 1
-        since = stamps[first:]  # not empty: the last stamp ends no gap
-        span_s = max(t_s, stamps[-1]) - since[0]  # stamps may run ahead of what was processed
+        first = 0  # the first stamp after the last gap longer than the limit
+        if window.sorted_gaps[-1] > limit_s:
+            first = next(i + 1 for i in range(len(gaps) - 1, -1, -1) if gaps[i] > limit_s)
+        span_s = max(t_s, stamps[-1]) - stamps[first]  # stamps may run ahead of what was processed
         expected = span_s / nominal + 1.0
-        loss = max(0.0, 1.0 - len(since) / expected)
-        return StreamQuality(nominal, loss, longest, silence_s, len(since))
+        loss = max(0.0, 1.0 - (len(stamps) - first) / expected)
+        return StreamQuality(nominal, loss, longest, silence_s, len(stamps) - first)
 
     def verdict(self, t_s: float) -> Verdict:
         """Good enough to diagnose on at vehicle time `t_s`, or why not with the figures."""
@@ -225,10 +259,3 @@ class TelemetryQuality:
         return {
             name: {"duplicates": w.duplicates, "late": w.late} for name, w in self._streams.items()
         }
-
-    def _trim(self, window: _StreamWindow, t_s: float | None) -> None:
-        if t_s is None:
-            return
-        stamps = window.stamps
-        while stamps and stamps[0] < t_s - self.tuning.window_s:
-            stamps.popleft()
