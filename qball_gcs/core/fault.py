@@ -85,7 +85,7 @@ class FaultMonitor:
 
     def __init__(self, tuning: MonitorTuning | None = None):
         self.tuning = tuning or MonitorTuning()
-        self._cusum = np.zeros(N_ROTORS)
+        self._cusum = [0.0] * N_ROTORS
         self._t_s: float | None = None
         self._detected: dict[int, FaultDetected] = {}
         self._identified: dict[int, FaultIdentified] = {}
@@ -94,7 +94,7 @@ class FaultMonitor:
     @property
     def statistic(self) -> np.ndarray:
         """Current CUSUM statistic per rotor [w * s], shape (4,)."""
-        return self._cusum.copy()
+        return np.array(self._cusum)
 
     @property
     def detected(self) -> dict[int, FaultDetected]:
@@ -118,35 +118,28 @@ class FaultMonitor:
             return ()
         dt = 0.0 if self._t_s is None else min(t_s - self._t_s, self.tuning.max_dt_s)
         self._t_s = t_s
-        loss = np.asarray(loss, dtype=float)
-        sigma = np.asarray(loss_sigma, dtype=float)
+        # plain floats: on four values, numpy's per-call cost is most of the monitor's
+        loss = [float(v) for v in loss]
+        drift, threshold = self.tuning.drift, self.tuning.threshold_s
+        self._cusum = [_not_below_zero(s + (e - drift) * dt)
+                       for s, e in zip(self._cusum, _excess(loss), strict=True)]  # fmt: skip
         events: list[FaultEvent] = []
-        self._cusum = np.maximum(0.0, self._cusum + (self._excess(loss) - self.tuning.drift) * dt)
-        crossed = [i for i in np.argsort(-self._cusum) if self._cusum[i] > self.tuning.threshold_s]
-        for (
-            i
-        ) in crossed:  # strongest first, so a simultaneous crossing lists the likely rotor first
-            rotor = int(i) + 1
-            if rotor not in self._detected:
+        # strongest first (a stable sort), so a simultaneous crossing lists the likely rotor first
+        for i in sorted(range(N_ROTORS), key=lambda i: -self._cusum[i]):
+            rotor = i + 1
+            if self._cusum[i] > threshold and rotor not in self._detected:
                 self._detected[rotor] = FaultDetected(rotor, t_s)
                 self._windows[rotor] = deque()
                 events.append(self._detected[rotor])
         for rotor, window in self._windows.items():
             if rotor in self._identified:
                 continue
-            identified = self._identify(rotor, window, t_s, loss[rotor - 1], sigma[rotor - 1])
+            sigma = float(loss_sigma[rotor - 1])
+            identified = self._identify(rotor, window, t_s, loss[rotor - 1], sigma)
             if identified is not None:
                 self._identified[rotor] = identified
                 events.append(identified)
         return tuple(events)
-
-    @staticmethod
-    def _excess(loss: np.ndarray) -> np.ndarray:
-        """Each rotor's loss above the mean of the other three: one rotor losing thrust stands
-        out, a loss that reads the same on every rotor (a collective thrust the model does not
-        explain, e.g. an input change between two 10 Hz samples) is no single-rotor fault."""
-        others = (loss.sum() - loss) / (N_ROTORS - 1)
-        return loss - np.maximum(others, 0.0)
 
     def _identify(self, rotor, window, t_s, w, sigma) -> FaultIdentified | None:
         window.append((t_s, float(w)))
@@ -161,3 +154,17 @@ class FaultMonitor:
         if np.mean(values) < self.tuning.drift:
             return None  # settled back to healthy: a transient, not a loss to plan around
         return FaultIdentified(rotor, float(np.mean(values)), float(sigma), t_s)
+
+
+def _excess(loss: list[float]) -> list[float]:
+    """Each rotor's loss above the mean of the other three: one rotor losing thrust stands out,
+    a loss that reads the same on every rotor (a collective thrust the model does not explain,
+    e.g. an input change between two 10 Hz samples) is no single-rotor fault. Summed from 0.0
+    in order, as numpy sums four values."""
+    total = 0.0 + loss[0] + loss[1] + loss[2] + loss[3]
+    return [w - max((total - w) / (N_ROTORS - 1), 0.0) for w in loss]
+
+
+def _not_below_zero(value: float) -> float:
+    """max(0, value) as numpy's maximum takes it: a NaN stays NaN (it is no alarm either)."""
+    return value if value > 0.0 or value != value else 0.0
