@@ -2,6 +2,7 @@
 cause model_misfit, the resume, no pause on a fault's transient): tests/test_fdd.py."""
 
 import math
+import statistics
 
 import numpy as np
 import pytest
@@ -34,6 +35,22 @@ def test_lost_track_once_most_of_the_window_misses():
     first = next(t for t, v in zip(times, verdicts, strict=True) if not v.tracking)
     assert 3.9 < first < 4.1  # the median turns when over half of the 2 s window misses
     assert "median NIS" in verdicts[-1].reason and verdicts[-1].median_nis_per_dim == 50.0
+
+
+@pytest.mark.parametrize("seed", range(5))
+def test_the_running_median_is_the_median_of_the_window(seed):
+    """The window's sorted values are kept as estimates come and go: its median equals
+    statistics.median of the values in the window, for odd and even counts and repeats."""
+    rng = np.random.default_rng(seed)
+    check = TrackingCheck(TrackingTuning(window_s=0.5, max_median_nis_per_dim=1e9))
+    times = np.cumsum(rng.choice([0.01, 0.02, 0.05], size=300))
+    values = rng.choice([0.3, 1.0, 2.0], size=300) * rng.choice([1.0, rng.random()], size=300)
+    for k, (t_s, nis) in enumerate(zip(times, values, strict=True)):
+        verdict = check.observe(t_s, nis, (0.1, 0.1, 0.1))
+        window = [v for t, v in zip(times[: k + 1], values[: k + 1], strict=True)
+                  if t >= t_s - 0.5]  # fmt: skip
+        if check.judged:
+            assert verdict.median_nis_per_dim == statistics.median(window)
 
 
 def test_a_non_physical_rate_is_lost_track_at_once():

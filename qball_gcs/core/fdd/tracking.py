@@ -16,7 +16,7 @@ Pure: fed once per estimate, in vehicle-time order; `reset()` when the estimator
 from __future__ import annotations
 
 import math
-import statistics
+from bisect import bisect_left, insort
 from collections import deque
 from dataclasses import dataclass
 
@@ -54,11 +54,13 @@ class TrackingCheck:
     def __init__(self, tuning: TrackingTuning):
         self.tuning = tuning
         self._nis: deque[tuple[float, float]] = deque()  # (t_s, nis per value)
+        self._sorted: list[float] = []  # the window's values, sorted: its median at once
         self._first_s: float | None = None
 
     def reset(self) -> None:
         """A new estimator: a new window."""
         self._nis.clear()
+        self._sorted.clear()
         self._first_s = None
 
     @property
@@ -71,14 +73,17 @@ class TrackingCheck:
         if self._first_s is None:
             self._first_s = t_s
         if nis_per_dim is not None:
-            self._nis.append((t_s, float(nis_per_dim)))
+            value = float(nis_per_dim)
+            value = value if value == value else math.inf  # a NaN innovation: nothing tracks
+            self._nis.append((t_s, value))
+            insort(self._sorted, value)
         while self._nis and self._nis[0][0] < t_s - self.tuning.window_s:
-            self._nis.popleft()
+            del self._sorted[bisect_left(self._sorted, self._nis.popleft()[1])]
         # plain Python: this runs on every estimate, and numpy's per-call cost is most of it
         rates = [abs(float(v)) for v in body_rates_rad_s]
         rate = max(rates) if all(map(math.isfinite, rates)) else math.inf  # max skips a nan
         full = self.judged
-        median = statistics.median(v for _, v in self._nis) if full else math.nan
+        median = _median(self._sorted) if full else math.nan
         reasons = []
         if rate > self.tuning.max_body_rate_rad_s:
             reasons.append(f"the estimate turns at {rate:.0f} rad/s, which no vehicle does")
@@ -88,3 +93,12 @@ class TrackingCheck:
                 f"expected scatter (median NIS per value) for {self.tuning.window_s:g} s"
             )
         return TrackingVerdict(not reasons, median, rate, "; ".join(reasons) or "tracking")
+
+
+def _median(ordered: list[float]) -> float:
+    """The median of sorted values, as statistics.median takes it (the mean of the middle two
+    of an even count)."""
+    middle = len(ordered) // 2
+    if len(ordered) % 2:
+        return ordered[middle]
+    return (ordered[middle - 1] + ordered[middle]) / 2
