@@ -26,6 +26,19 @@ _JOIN_TIMEOUT_S = 60.0
 _TASKS_PER_WORKER = 4
 _RESIZE_EVERY = 16  # completions between looks at the cluster's size
 FlyFn = Callable[[CampaignSpec, "str | None", int], dict]
+# A LocalCluster's workers run nothing but flights, with no dashboard to show what their
+# monitors gather; each monitor wakes the worker's event loop, which then takes the GIL from the
+# flight. Sampled less often (or not at all), they cost a flight 10-15 % less CPU (measured on 1
+# worker, 30 flights, interleaved runs): the statistical profiler sampled every thread's stack
+# every 10 ms, the loop's health tick ran every 20 ms, the memory monitor every 100 ms, the
+# system monitor (CPU, memory, disk and network counters) every 500 ms.
+_QUIET_WORKERS = {
+    "distributed.worker.profile.enabled": False,
+    "distributed.admin.tick.interval": "1s",
+    "distributed.admin.system-monitor.interval": "5s",
+    "distributed.admin.system-monitor.disk": False,
+    "distributed.worker.memory.monitor-interval": "1s",
+}
 
 
 @dataclass
@@ -58,9 +71,7 @@ def dask_client(workers: int | None, scheduler: str | None):
                 ) from None
             yield client
         return
-    # No dashboard, so nobody reads the workers' statistical profiler: it samples every
-    # thread's stack every 10 ms, which cost the flights about a tenth of their CPU time.
-    with dask.config.set({"distributed.worker.profile.enabled": False}):
+    with dask.config.set(_QUIET_WORKERS):
         cluster = LocalCluster(
             n_workers=workers, threads_per_worker=1, processes=True, host="127.0.0.1",
             dashboard_address=None, silence_logs=50,
