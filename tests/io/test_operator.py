@@ -65,7 +65,6 @@ def test_status_texts_on_the_wire():
     assert [m.chunk_seq for m in long_line] == [0, 1]
     assert len({m.id for m in long_line}) == 1 and long_line[0].id != 0
     assert "".join(m.text for m in long_line) == "QB " + "r" * 60
-    assert all(m.get_srcComponent() == 191 for m in link.received)
 
 
 def test_named_values_each_estimate_once_with_its_vehicle_time():

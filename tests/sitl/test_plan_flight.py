@@ -22,8 +22,9 @@ def test_square_plan_flies_to_its_waypoints():
     assert len(result.legs) == 4
     for leg in result.legs:
         assert leg.error_m < 0.01
-    # Where the simulator itself (its own spherical geodesy) puts each target, against the
-    # plan's latitude and longitude: the conversion and the flight agree to millimetres.
+    # Each target back through the simulator's GLOBAL_POSITION_INT conversion (the inverse of
+    # the one that resolved the plan): it returns to the plan's latitude and longitude to
+    # millimetres. The tangent plane itself is checked against ECEF in tests/core/test_geodesy.py.
     plan_items = {item.label: item for item in mission.qgc_plan.items}
     for leg in route.legs:
         lat_e7, lon_e7, alt_mm = geodetic_e7_mm(leg.north_m, leg.east_m, -leg.altitude_m)
