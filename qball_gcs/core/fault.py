@@ -124,14 +124,10 @@ class FaultMonitor:
         self._cusum = [_not_below_zero(s + (e - drift) * dt)
                        for s, e in zip(self._cusum, _excess(loss), strict=True)]  # fmt: skip
         events: list[FaultEvent] = []
-        # strongest first (a stable sort), so a simultaneous crossing lists the likely rotor first
-        for i in sorted(range(N_ROTORS), key=lambda i: -self._cusum[i]):
-            rotor = i + 1
-            if self._cusum[i] > threshold and rotor not in self._detected:
-                self._detected[rotor] = FaultDetected(rotor, t_s)
-                self._windows[rotor] = deque()
-                events.append(self._detected[rotor])
-        for rotor, window in self._windows.items():
+        c = self._cusum
+        if c[0] > threshold or c[1] > threshold or c[2] > threshold or c[3] > threshold:
+            self._detect(t_s, threshold, events)
+        for rotor, window in self._windows.items():  # empty until a rotor alarms
             if rotor in self._identified:
                 continue
             sigma = float(loss_sigma[rotor - 1])
@@ -140,6 +136,20 @@ class FaultMonitor:
                 self._identified[rotor] = identified
                 events.append(identified)
         return tuple(events)
+
+    def _detect(self, t_s: float, threshold: float, events: list) -> None:
+        # strongest first (a stable sort), so a simultaneous crossing lists the likely rotor first
+        for i in sorted(range(N_ROTORS), key=lambda i: -self._cusum[i]):
+            rotor = i + 1
+            if self._cusum[i] > threshold and rotor not in self._detected:
+                self._detected[rotor] = FaultDetected(rotor, t_s)
+                self._windows[rotor] = deque()
+                events.append(self._detected[rotor])
+
+    @property
+    def any_detected(self) -> bool:
+        """True once any rotor has alarmed (cheaper than `detected`, which copies)."""
+        return bool(self._detected)
 
     def _identify(self, rotor, window, t_s, w, sigma) -> FaultIdentified | None:
         window.append((t_s, float(w)))

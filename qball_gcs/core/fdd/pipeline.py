@@ -375,9 +375,11 @@ class FaultPipeline:
 
     def _update_group(self, events: list) -> None:
         """The measurements pending at one vehicle time, as one stacked estimator update."""
+        if not self._group:
+            return
         group, self._group = self._group, {}
         estimator = self._estimator
-        if estimator is None or not group:
+        if estimator is None:
             return
         position, attitude, imu = group.get("position"), group.get("attitude"), group.get("imu")
         used = estimator.update_stacked(
@@ -416,7 +418,7 @@ class FaultPipeline:
         (then fdd_resumed). After a fault is found the check is off: the fault's transient and
         the one-fault hypothesis's estimate are not a misfit."""
         tuning = self.settings.tracking
-        if tuning.window_s <= 0.0 or self._monitor.detected:
+        if tuning.window_s <= 0.0 or self._monitor.any_detected:
             return False
         t_s = estimate.t_s
         verdict = self._tracking.observe(t_s, nis, estimate.state[model.IP : model.IR + 1])

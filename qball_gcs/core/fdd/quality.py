@@ -101,7 +101,9 @@ class _StreamWindow:
         stamps = self.stamps
         if not stamps or t_s > stamps[-1]:
             if stamps:
-                self._add_gap(len(self.gaps), t_s - stamps[-1])
+                gap_s = t_s - stamps[-1]
+                self.gaps.append(gap_s)
+                insort(self.sorted_gaps, gap_s)
             stamps.append(t_s)
         elif t_s in stamps:
             return False
@@ -123,7 +125,8 @@ class _StreamWindow:
         while stamps and stamps[0] < since_s:
             stamps.popleft()
             if self.gaps:
-                self._drop_gap(0)
+                gap_s = self.gaps.popleft()
+                del self.sorted_gaps[bisect_left(self.sorted_gaps, gap_s)]
 
     def _add_gap(self, index: int, gap_s: float) -> None:
         self.gaps.insert(index, gap_s)

@@ -18,7 +18,7 @@ from __future__ import annotations
 import math
 from bisect import bisect_left, insort
 from collections import deque
-from dataclasses import dataclass
+from typing import NamedTuple
 
 from pydantic import BaseModel, ConfigDict, Field
 
@@ -42,8 +42,7 @@ class TrackingTuning(BaseModel):
     )
 
 
-@dataclass(frozen=True)
-class TrackingVerdict:
+class TrackingVerdict(NamedTuple):  # made on every estimate: a tuple is the cheapest to make
     tracking: bool
     median_nis_per_dim: float  # over the window (nan before it is full)
     max_body_rate_rad_s: float  # of this estimate
