@@ -12,7 +12,6 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from qball_gcs.core import frames
 from qball_gcs.core import model as qmodel
 
 
@@ -68,16 +67,44 @@ def specific_force_body(state: np.ndarray, loss: np.ndarray, params, on_ground: 
     In flight the only non-gravitational force is the collective thrust along body z; resting on
     the ground the contact force balances gravity.
     """
+    return np.array(specific_force_floats(state.tolist(), loss.tolist(), params, on_ground))
+
+
+def specific_force_floats(state: list[float], loss: list[float], params, on_ground: bool) -> Vec3:
+    """`specific_force_body` of a state and losses as lists of floats, as a tuple: the same
+    operations (numpy sums four elements left to right from 0.0), without numpy calls."""
     if on_ground:
         phi, theta = state[qmodel.IPHI], state[qmodel.ITHETA]
         g = params.gravity_m_s2
         # Gravity reaction (0, 0, +g) in the world, expressed in the body frame.
-        return g * np.array(
-            [-math.sin(theta), math.sin(phi) * math.cos(theta), math.cos(phi) * math.cos(theta)]
-        )
-    motors = state[qmodel.IMOTOR : qmodel.IMOTOR + 4]
-    thrust_n = params.thrust_gain_n * float(np.sum((1.0 - loss) * motors))
-    return np.array([0.0, 0.0, thrust_n / params.mass_kg])
+        return (
+            g * -math.sin(theta), g * (math.sin(phi) * math.cos(theta)),
+            g * (math.cos(phi) * math.cos(theta)),
+        )  # fmt: skip
+    m1, m2, m3, m4 = state[qmodel.IMOTOR : qmodel.IMOTOR + 4]
+    w1, w2, w3, w4 = loss
+    total = 0.0 + (1.0 - w1) * m1 + (1.0 - w2) * m2 + (1.0 - w3) * m3 + (1.0 - w4) * m4
+    return (0.0, 0.0, params.thrust_gain_n * total / params.mass_kg)
+
+
+class NormalStream:
+    """A generator's standard normals in order, drawn in blocks: the values are those of one
+    `standard_normal(n)` per call (a Generator's sequence does not depend on how its draws are
+    batched), without a numpy call per reading. Its generator must have no other user."""
+
+    def __init__(self, rng: np.random.Generator, block: int = 1500):
+        self._rng = rng
+        self._block = block
+        self._buf: list[float] = []
+        self._next = 0
+
+    def take(self, n: int) -> list[float]:
+        i = self._next
+        if i + n > len(self._buf):
+            self._buf = self._buf[i:] + self._rng.standard_normal(self._block).tolist()
+            i = 0
+        self._next = i + n
+        return self._buf[i : i + n]
 
 
 def read_sensors(
@@ -88,37 +115,54 @@ def read_sensors(
     noise: SensorNoise,
     rng: np.random.Generator,
 ) -> SensorReadings:
-    """Noisy readings of a paper-frame true state, converted to NED / FRD.
+    """Noisy readings of a paper-frame true state, converted to NED / FRD."""
+    return readings_of(
+        t_s, state.tolist(), [float(v) for v in pwm_cmd], [float(v) for v in force_body],
+        noise, rng.standard_normal(N_NORMALS).tolist(),
+    )  # fmt: skip
 
-    On Python floats: element by element the same operations as on the arrays, at a fraction
-    of the cost of numpy calls on 3-vectors (the lockstep flight reads them 50 times a second).
+
+N_NORMALS = 15  # standard normals a set of readings takes
+_TWO_PI = 2.0 * math.pi
+
+
+def readings_of(
+    t_s: float,
+    state: list[float],
+    pwm_cmd: list[float],
+    force_body: list[float] | Vec3,
+    noise: SensorNoise,
+    normals: list[float],
+) -> SensorReadings:
+    """`read_sensors` on Python floats, with its N_NORMALS standard normals given.
+
+    Element by element the same operations as on the arrays (the conversions of
+    core/frames.py are sign flips, written out here; `+ 0.0` turns -0.0 into 0.0), at a
+    fraction of the cost of numpy calls on 3-vectors: the lockstep flight reads them 50 times
+    a second.
     """
-    n = rng.standard_normal(15).tolist()
-    s = state.tolist()
-    f = [float(v) for v in force_body]
+    n, s = normals, state
     sp, sv, sa, sg, sf = (noise.position_m, noise.velocity_m_s, noise.attitude_rad,
                           noise.gyro_rad_s, noise.accel_m_s2)  # fmt: skip
-    ix, iv, ia, ir = qmodel.IX, qmodel.IVX, qmodel.IPHI, qmodel.IP
-    x, y, z = (s[ix + i] + sp * n[i] for i in range(3))
-    vx, vy, vz = (s[iv + i] + sv * n[3 + i] for i in range(3))
-    phi, theta, psi = (s[ia + i] + sa * n[6 + i] for i in range(3))
-    p, q, r = (s[ir + i] + sg * n[9 + i] for i in range(3))
-    fx, fy, fz = (f[i] + sf * n[12 + i] for i in range(3))
-    roll, pitch, yaw = frames.euler_ned_from_paper(phi, theta, psi)
-    yaw = (yaw + math.pi) % (2.0 * math.pi) - math.pi
-    motors = s[qmodel.IMOTOR : qmodel.IMOTOR + 4]
+    x, y, z = s[qmodel.IX] + sp * n[0], s[qmodel.IY] + sp * n[1], s[qmodel.IZ] + sp * n[2]
+    vx, vy, vz = s[qmodel.IVX] + sv * n[3], s[qmodel.IVY] + sv * n[4], s[qmodel.IVZ] + sv * n[5]
+    phi = s[qmodel.IPHI] + sa * n[6]
+    theta = s[qmodel.ITHETA] + sa * n[7]
+    psi = s[qmodel.IPSI] + sa * n[8]
+    p, q, r = s[qmodel.IP] + sg * n[9], s[qmodel.IQ] + sg * n[10], s[qmodel.IR] + sg * n[11]
+    f1, f2, f3 = force_body
+    fx, fy, fz = f1 + sf * n[12], f2 + sf * n[13], f3 + sf * n[14]
+    yaw = (-psi + math.pi) % _TWO_PI - math.pi  # NED yaw -psi, wrapped to [-pi, pi)
+    c1, c2, c3, c4 = pwm_cmd
+    m1, m2, m3, m4 = s[qmodel.IMOTOR : qmodel.IMOTOR + 4]
     return SensorReadings(
-        t_s=float(t_s),
-        position_ned_m=_floats(frames.ned_from_paper(x, y, z)),
-        velocity_ned_m_s=_floats(frames.ned_from_paper(vx, vy, vz)),
-        attitude_rpy_rad=_floats((roll, pitch, yaw)),
-        body_rates_frd_rad_s=_floats(frames.rates_frd_from_paper(p, q, r)),
+        float(t_s),
+        (x + 0.0, -y + 0.0, -z + 0.0),  # NED from paper: (x, -y, -z)
+        (vx + 0.0, -vy + 0.0, -vz + 0.0),
+        (phi + 0.0, -theta + 0.0, yaw + 0.0),  # roll phi, pitch -theta
+        (p + 0.0, -q + 0.0, -r + 0.0),  # FRD from paper: (p, -q, -r)
         # A body-frame vector maps FLU -> FRD exactly as the body rates do.
-        specific_force_frd_m_s2=_floats(frames.rates_frd_from_paper(fx, fy, fz)),
-        motor_pwm_cmd=_floats(pwm_cmd),
-        motor_pwm=_floats(motors),
+        (fx + 0.0, -fy + 0.0, -fz + 0.0),
+        (c1 + 0.0, c2 + 0.0, c3 + 0.0, c4 + 0.0),
+        (m1 + 0.0, m2 + 0.0, m3 + 0.0, m4 + 0.0),
     )
-
-
-def _floats(values) -> tuple:
-    return tuple(float(v) + 0.0 for v in values)  # + 0.0 turns -0.0 into 0.0

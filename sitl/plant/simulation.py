@@ -24,7 +24,15 @@ from sitl.plant import generic_x as gx
 from sitl.plant import lockstep as ls
 from sitl.plant import lockstep_aero as la
 from sitl.plant.faults import FaultSchedule, ScheduledFault
-from sitl.plant.sensors import SensorNoise, SensorReadings, read_sensors, specific_force_body
+from sitl.plant.sensors import (
+    N_NORMALS,
+    NormalStream,
+    SensorNoise,
+    SensorReadings,
+    readings_of,
+    specific_force_body,
+    specific_force_floats,
+)
 
 _NOISE_ROWS = 2048  # control updates per refill of the controller's noise buffer
 _AIR_NOISE_ROWS = 8192  # physics steps per refill of the wind and vibration noise buffer
@@ -107,6 +115,7 @@ class Simulation:
         control_seed, sensor_seed, air_seed = np.random.SeedSequence(seed).spawn(3)
         self._control_rng = np.random.default_rng(control_seed)
         self._sensor_rng = np.random.default_rng(sensor_seed)
+        self._sensor_normals = NormalStream(self._sensor_rng)  # the readings' only draws
         self._air_rng = np.random.default_rng(air_seed)
         self._noise_buf = np.empty((0, 12))
         self._air = np.zeros(la.N_AIR)
@@ -352,10 +361,9 @@ class Simulation:
         reads the vibration, scaled by the rotors' mean speed over their hover speed.
         """
         if not self._aero:
-            force = specific_force_body(self._state, self._loss, self.params, self.landed)
-            return read_sensors(
-                self.t_s, self._state, self._pwm_cmd, force, self.noise, self._sensor_rng
-            )
+            state = self._state.tolist()
+            force = specific_force_floats(state, self._loss.tolist(), self.params, self.landed)
+            return self._read(state, self._pwm_cmd.tolist(), force)
         wind_now = self._air[la.A_WIND : la.A_WIND + 3]
         state = self._state.copy()
         if self.landed:
@@ -368,12 +376,16 @@ class Simulation:
             la.qball_drag_body(state, wind_now, self._air_fixed[la.AF_QBALL_DRAG :], drag)
             force = force + drag / self.params.mass_kg
         if not self._generic:
-            return read_sensors(self.t_s, state, self._pwm_cmd, force, self.noise, self._sensor_rng)
+            return self._read(state.tolist(), self._pwm_cmd.tolist(), force.tolist())
         spin = float(np.mean(state[qmodel.IMOTOR :])) / self._hover_speed
         vib = self._air[la.A_VIB_OUT : la.A_VIB_OUT + 6] * spin
         state[qmodel.IP : qmodel.IR + 1] += vib[3:]
         cmd = self._air[la.A_CMD : la.A_CMD + 4]
-        return read_sensors(self.t_s, state, cmd, force + vib[:3], self.noise, self._sensor_rng)
+        return self._read(state.tolist(), cmd.tolist(), (force + vib[:3]).tolist())
+
+    def _read(self, state: list, pwm_cmd: list, force: list | tuple) -> SensorReadings:
+        normals = self._sensor_normals.take(N_NORMALS)
+        return readings_of(self.t_s, state, pwm_cmd, force, self.noise, normals)
 
     @property
     def wind_ned_m_s(self) -> tuple[float, float, float]:

@@ -4,8 +4,15 @@ and the accelerometer against physics (rest on the ground, hover)."""
 import numpy as np
 import pytest
 
-from qball_gcs.core import model
-from sitl.plant.sensors import SensorNoise, read_sensors, specific_force_body
+from qball_gcs.core import frames, model
+from sitl.plant.sensors import (
+    NormalStream,
+    SensorNoise,
+    read_sensors,
+    readings_of,
+    specific_force_body,
+    specific_force_floats,
+)
 from sitl.plant.simulation import Simulation
 
 
@@ -89,3 +96,55 @@ def test_accelerometer_sees_the_lost_thrust_of_a_faulty_rotor(qball):
     hover = model.hover_state(qball, z_m=1.0)
     force = specific_force_body(hover, np.array([0.0, 0.4, 0.0, 0.0]), qball, on_ground=False)
     assert force[2] == pytest.approx(9.81 * (1.0 - 0.4 / 4.0))
+
+
+def test_float_readings_are_the_array_formulas_bit_for_bit():
+    """readings_of (floats, the frame flips written out) against the same readings computed on
+    numpy arrays through core/frames.py, compared exactly."""
+    rng = np.random.default_rng(3)
+    noise = SensorNoise(0.01, 0.02, 0.03, 0.04, 0.05)
+    for _ in range(200):
+        state = rng.normal(size=model.N_STATE) * 4.0  # yaw well outside [-pi, pi)
+        pwm, force, normals = rng.uniform(size=4), rng.normal(size=3), rng.standard_normal(15)
+        r = readings_of(0.7, state.tolist(), pwm.tolist(), force.tolist(), noise, normals.tolist())
+        std = np.repeat([noise.position_m, noise.velocity_m_s, noise.attitude_rad,
+                         noise.gyro_rad_s], 3)  # fmt: skip
+        x = state[:12] + std * normals[:12]
+        f = force + noise.accel_m_s2 * normals[12:]
+        roll, pitch, yaw = frames.euler_ned_from_paper(*x[6:9])
+        yaw = np.mod(yaw + np.pi, 2.0 * np.pi) - np.pi
+
+        def exact(*values):
+            return tuple(float(v) + 0.0 for v in values)
+
+        assert r.position_ned_m == exact(*frames.ned_from_paper(*x[0:3]))
+        assert r.velocity_ned_m_s == exact(*frames.ned_from_paper(*x[3:6]))
+        assert r.attitude_rpy_rad == exact(roll, pitch, yaw)
+        assert r.body_rates_frd_rad_s == exact(*frames.rates_frd_from_paper(*x[9:12]))
+        assert r.specific_force_frd_m_s2 == exact(*frames.rates_frd_from_paper(*f))
+        assert r.motor_pwm_cmd == exact(*pwm) and r.motor_pwm == exact(*state[model.IMOTOR :])
+
+
+def test_float_specific_force_is_the_array_formula_bit_for_bit(qball):
+    rng = np.random.default_rng(4)
+    for on_ground in (False, True):
+        for _ in range(200):
+            state = rng.uniform(-1.0, 1.0, model.N_STATE)
+            loss = rng.uniform(0.0, 1.0, 4) * (rng.uniform(size=4) < 0.5)
+            ground = qball.gravity_m_s2 * np.array(
+                [-np.sin(state[model.ITHETA]),
+                 np.sin(state[model.IPHI]) * np.cos(state[model.ITHETA]),
+                 np.cos(state[model.IPHI]) * np.cos(state[model.ITHETA])]
+            )  # fmt: skip
+            thrust_n = qball.thrust_gain_n * np.sum((1.0 - loss) * state[model.IMOTOR :])
+            flying = np.array([0.0, 0.0, thrust_n / qball.mass_kg])
+            expected = tuple(float(v) for v in (ground if on_ground else flying))
+            got = specific_force_floats(state.tolist(), loss.tolist(), qball, on_ground)
+            assert got == expected
+
+
+def test_the_normal_stream_is_one_draw_per_call_across_refills():
+    stream = NormalStream(np.random.default_rng(5), block=40)
+    reference = np.random.default_rng(5)
+    for _ in range(20):  # 15 a call: blocks of 40 end inside a call
+        assert stream.take(15) == reference.standard_normal(15).tolist()
