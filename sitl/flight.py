@@ -83,6 +83,8 @@ class _LockstepVehicle:
         self.rate_hz = rate_hz
         self.codec = TelemetryCodec()
         self.context = telemetry.TelemetryContext(sim.params, None, None)
+        built = direct.DirectTelemetry(sim.params)
+        self._direct = {name: getattr(built, name) for name in STREAM_HZ}  # the builder per stream
         self.trajectory: Trajectory | None = None
         self.t0_s = 0.0
         self.streaming = False
@@ -96,8 +98,8 @@ class _LockstepVehicle:
         """The vehicle as the executor sees it live: pose from the latest LOCAL_POSITION_NED
         sent (the very sample the fault pipeline got), vehicle time now."""
         readings = self.position or self.sim.sensors()
-        n, e, d = (float(v) for v in readings.position_ned_m)
-        vn, ve, vd = (float(v) for v in readings.velocity_ned_m_s)
+        n, e, d = readings.position_ned_m  # Python floats already
+        vn, ve, vd = readings.velocity_ned_m_s
         t_s = self.sim.t_s
         return fm.Tick(
             t_s=t_s, wall_s=t_s, pose=(n, -e, -d, 0.0), rate=(vn, -ve, -vd, 0.0),
@@ -139,9 +141,7 @@ class _LockstepVehicle:
         """The stream's MAVLink message (decoded on arrival), or straight its sample."""
         if self.mavlink:
             return getattr(telemetry, name)(self.context, readings)
-        if name == "servo_output_raw":
-            return direct.servo_output_raw(self.context.vehicle, readings)
-        return getattr(direct, name)(readings)
+        return self._direct[name](readings)
 
     def stream(self) -> None:
         """A setpoint at the mission's stream rate, as the streamer thread sends them."""

@@ -11,6 +11,7 @@ import pytest
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from qball_gcs.config.vehicle import load_vehicle_config
+from qball_gcs.core.params import EscMapping
 from qball_gcs.io.codec import TelemetryCodec
 from sitl.plant.options import onboard_vehicle
 from sitl.plant.simulation import Simulation
@@ -34,20 +35,14 @@ def flight():
     return sim.params, readings
 
 
-def _direct(params, name, reading):
-    if name == "servo_output_raw":
-        return samples.servo_output_raw(params, reading)
-    return getattr(samples, name)(reading)
-
-
 def test_each_stream_equals_build_and_decode_to_the_bit(flight):
     params, readings = flight
     context = telemetry.TelemetryContext(params, None, None)
-    codec = TelemetryCodec()
+    codec, built = TelemetryCodec(), samples.DirectTelemetry(params)  # one per flight, as flown
     for reading in readings:
         for name in STREAMS:
             decoded = codec.decode(getattr(telemetry, name)(context, reading))
-            direct = _direct(params, name, reading)
+            direct = getattr(built, name)(reading)
             assert type(direct) is type(decoded)
             # dataclass equality is float ==; compare the bits too (-0.0 against 0.0)
             assert direct == decoded, name
@@ -59,11 +54,12 @@ def test_each_stream_is_a_packed_frame_within_float32(flight):
     params, readings = flight
     context = telemetry.TelemetryContext(params, None, None)
     wire, codec = mavlink.MAVLink(None, 1, 1), TelemetryCodec()
+    built = samples.DirectTelemetry(params)
     for reading in readings[::7]:
         for name in STREAMS:
             frame = getattr(telemetry, name)(context, reading).pack(wire)
             parsed = codec.decode(wire.decode(bytearray(frame)))
-            direct = _direct(params, name, reading)
+            direct = getattr(built, name)(reading)
             for ours, theirs in zip(dataclasses.astuple(direct), dataclasses.astuple(parsed),
                                     strict=True):  # fmt: skip
                 if isinstance(ours, tuple):
@@ -72,3 +68,13 @@ def test_each_stream_is_a_packed_frame_within_float32(flight):
                     assert np.float32(ours) == np.float32(theirs), name
                 else:
                     assert ours == theirs
+
+
+def test_motor_outputs_follow_a_nonlinear_esc_to_the_bit(flight):
+    params, readings = flight
+    params = params.model_copy(update={"esc": EscMapping(thrust_exponent=0.744533)})
+    context = telemetry.TelemetryContext(params, None, None)
+    codec, built = TelemetryCodec(), samples.DirectTelemetry(params)
+    for reading in readings[::5]:
+        decoded = codec.decode(telemetry.servo_output_raw(context, reading))
+        assert built.servo_output_raw(reading) == decoded
