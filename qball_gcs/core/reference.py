@@ -16,7 +16,7 @@ seconds for time.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 # Natural-frequency constant of the 2 % settling time: w = c / t_s.
 C_PAPER = 5.83  # as printed in the paper (eq 11)
@@ -45,6 +45,15 @@ class AxisReference:
     start: float
     start_rate: float
     omega_rad_s: float
+    # (P, Q) of orders 1..4: they do not depend on time, so they are computed once.
+    _coefficients: tuple[tuple[float, float], ...] = field(init=False, repr=False, compare=False)
+
+    def __post_init__(self) -> None:
+        coefficients = tuple(
+            exp_linear_coefficients(self.distance, self.start_rate, self.omega_rad_s, order)
+            for order in range(1, N_DERIVATIVES)
+        )
+        object.__setattr__(self, "_coefficients", coefficients)
 
     @property
     def distance(self) -> float:
@@ -63,21 +72,18 @@ class AxisReference:
         return decay * (p + q * tau)
 
     def derivatives(self, t_s: float) -> tuple[float, ...]:
-        """(F, F', F'', F''', F'''') at t_s: `derivative` of each order, sharing one exp (the
-        same operations, so the same numbers; a streamed setpoint needs them 50 times a
-        second)."""
+        """(F, F', F'', F''', F'''') at t_s: `derivative` of each order, sharing one exp and
+        the coefficients (the same operations, so the same numbers; a streamed setpoint needs
+        them 50 times a second)."""
         t_s = max(t_s, 0.0)
-        w, v0 = self.omega_rad_s, self.start_rate
-        distance = self.target - self.start
-        tau = w * t_s
+        tau = self.omega_rad_s * t_s
         decay = math.exp(-tau)
-        out = [self.target - decay * ((1.0 + tau) * distance - v0 * t_s)]
-        w_d = w * distance
-        for order in range(1, N_DERIVATIVES):
-            scale = (-1.0 if order % 2 else 1.0) * w ** (order - 1)
-            p, q = scale * (w_d * (order - 1) - order * v0), scale * (v0 - w_d)
-            out.append(decay * (p + q * tau))
-        return tuple(out)
+        (p1, q1), (p2, q2), (p3, q3), (p4, q4) = self._coefficients
+        return (
+            self.target - decay * ((1.0 + tau) * self.distance - self.start_rate * t_s),
+            decay * (p1 + q1 * tau), decay * (p2 + q2 * tau), decay * (p3 + q3 * tau),
+            decay * (p4 + q4 * tau),
+        )  # fmt: skip
 
 
 @dataclass(frozen=True, slots=True)
@@ -142,5 +148,5 @@ class Trajectory:
 
     def at(self, t_s: float) -> TrajectorySample:
         """The reference and its derivatives at t_s seconds after the trajectory's start."""
-        by_order = zip(*(axis.derivatives(t_s) for axis in self.axes), strict=True)
+        by_order = zip(*[axis.derivatives(t_s) for axis in self.axes], strict=True)
         return TrajectorySample(t_s, *by_order)  # type: ignore[arg-type]

@@ -1,7 +1,9 @@
 """Reference trajectories against independent oracles: the defining ODE (eq 6), finite
 differences, the 2 % settling definition, and continuity at a re-plan (eq 8)."""
 
+import dataclasses
 import math
+import pickle
 
 import numpy as np
 import pytest
@@ -104,3 +106,16 @@ def test_rejects_non_positive_settling_time():
 def test_all_derivatives_at_once_are_each_derivative_to_the_bit(target, start, rate, omega, t):
     ref = AxisReference(target=target, start=start, start_rate=rate, omega_rad_s=omega)
     assert ref.derivatives(t) == tuple(ref.derivative(t, order) for order in range(5))
+
+
+def test_a_copied_or_unpickled_reference_has_its_own_coefficients():
+    """The time-free coefficients are computed at construction: a replace() or a pickle round
+    trip (a trajectory sent to a Dask worker) gives the reference of its own fields."""
+    ref = AxisReference(target=1.0, start=0.0, start_rate=0.3, omega_rad_s=2.0)
+    moved = dataclasses.replace(ref, target=-2.0)
+    assert moved.derivatives(0.7) == AxisReference(-2.0, 0.0, 0.3, 2.0).derivatives(0.7)
+    assert pickle.loads(pickle.dumps(moved)).derivatives(0.7) == moved.derivatives(0.7)
+    assert (
+        moved != ref
+        and repr(moved) == "AxisReference(target=-2.0, start=0.0, start_rate=0.3, omega_rad_s=2.0)"
+    )
