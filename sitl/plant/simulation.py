@@ -38,6 +38,8 @@ _NOISE_ROWS = 2048  # control updates per refill of the controller's noise buffe
 _AIR_NOISE_ROWS = 8192  # physics steps per refill of the wind and vibration noise buffer
 _LAND_FLOOR_M = -0.3  # the land setpoint keeps going this far below the ground: a firm touchdown
 _POSITION_FAMILY = ("position", "velocity", "land")
+# the controller mode of each request (the rest fly the position controller)
+_MODES = {"idle": law.MODE_IDLE, "attitude": law.MODE_ATTITUDE, "motors": law.MODE_DIRECT}
 
 
 @dataclass(frozen=True)
@@ -248,11 +250,7 @@ class Simulation:
         self._status[ls.ST_DISARM_ON_TOUCHDOWN] = 1.0 if request == "land" else 0.0
         if not self._armed:
             return
-        mode = {
-            "idle": law.MODE_IDLE,
-            "attitude": law.MODE_ATTITUDE,
-            "motors": law.MODE_DIRECT,
-        }.get(request, law.MODE_POSITION)
+        mode = _MODES.get(request, law.MODE_POSITION)
         if mode != previous:
             self._mem[: law.MEM_MOTOR] = 0.0
             # The reference model starts from where the vehicle is, as it is moving.
@@ -277,11 +275,12 @@ class Simulation:
         """Track a position with optional velocity and acceleration feed-forward (NED, yaw NED)."""
         sp = self._sp
         psi = self._yaw_or_current(yaw_rad)
-        sp[law.SP_X : law.SP_Z + 1] = frames.paper_from_ned(*_vec3(position_ned_m, "position"))
+        pos = frames.paper_from_ned(*_vec3(position_ned_m, "position"))
         vel = (0.0, 0.0, 0.0) if velocity_ned_m_s is None else _vec3(velocity_ned_m_s, "velocity")
         acc = (0.0, 0.0, 0.0) if accel_ned_m_s2 is None else _vec3(accel_ned_m_s2, "accel")
-        sp[law.SP_VX : law.SP_VZ + 1] = frames.paper_from_ned(*vel)
-        sp[law.SP_AX : law.SP_AZ + 1] = frames.paper_from_ned(*acc)
+        # position, velocity and acceleration lie next to each other: one numpy call
+        sp[law.SP_X : law.SP_AZ + 1] = (*pos, *frames.paper_from_ned(*vel),
+                                        *frames.paper_from_ned(*acc))  # fmt: skip
         sp[law.SP_PSI] = psi
         sp[law.SP_INTEGRATE] = 0.0
         # Only a bare position is smoothed; a setpoint with velocity is a trajectory already.
@@ -421,7 +420,7 @@ class Simulation:
 
 
 def _vec3(values: Sequence[float], what: str) -> tuple[float, float, float]:
-    out = tuple(float(v) for v in values)
-    if len(out) != 3 or not all(math.isfinite(v) for v in out):
+    out = tuple(map(float, values))
+    if len(out) != 3 or not all(map(math.isfinite, out)):
         raise ValueError(f"{what} must be three finite numbers, got {values!r}")
     return out
