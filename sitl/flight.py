@@ -93,6 +93,7 @@ class _LockstepVehicle:
         self.attitudes: list[AttitudeSample] = []
         self.position: SensorReadings | None = None  # readings of the last LOCAL_POSITION_NED
         self._next_s = dict.fromkeys([*STREAM_HZ, "status", "setpoint"], 0.0)
+        self._periods = [(name, 1.0 / rate_hz) for name, rate_hz in STREAM_HZ.items()]
 
     def tick(self) -> fm.Tick:
         """The vehicle as the executor sees it live: pose from the latest LOCAL_POSITION_NED
@@ -111,14 +112,15 @@ class _LockstepVehicle:
         """Telemetry arriving now: built by the SITL's builders when due, through the channel
         if there is one, decoded by the GCS's codec."""
         t_s, sent = self.sim.t_s, []
-        readings = None
-        for name, rate_hz in STREAM_HZ.items():
-            if t_s + 1e-9 >= self._next_s[name]:
-                self._next_s[name] += 1.0 / rate_hz
-                readings = readings or self.sim.sensors()
+        next_s, readings = self._next_s, None
+        for name, period_s in self._periods:
+            if t_s + 1e-9 >= next_s[name]:
+                next_s[name] += period_s
+                if readings is None:  # one set of readings for the streams due together
+                    readings = self.sim.sensors()
                 sent.append((name, readings, self._telemetry(name, readings)))
-        if t_s + 1e-9 >= self._next_s["status"]:
-            self._next_s["status"] += 1.0 / _STATUS_HZ
+        if t_s + 1e-9 >= next_s["status"]:
+            next_s["status"] += 1.0 / _STATUS_HZ
             status = VehicleStatusSample(t_s, self.sim.armed, self.style, "quadrotor", 0)
             sent.append(("status", None, status))
         if self.down is not None:
@@ -134,8 +136,16 @@ class _LockstepVehicle:
             sample = self.codec.decode(message) if self.mavlink and name != "status" else message
             if sample is not None:
                 due.append(sample)
-        self.attitudes += [s for s in due if isinstance(s, AttitudeSample)]
+                if isinstance(sample, AttitudeSample):
+                    self.attitudes.append(sample)
         return due
+
+    def quiet_until(self, t_s: float) -> bool:
+        """Whether nothing is due up to t_s: no stream, status or setpoint (a margin of a
+        microsecond over the due tests above), and no radio whose packets arrive any time."""
+        if self.down is not None or self.up is not None:
+            return False
+        return t_s + 1e-6 < min(self._next_s.values())
 
     def _telemetry(self, name: str, readings):
         """The stream's MAVLink message (decoded on arrival), or straight its sample."""
@@ -263,25 +273,40 @@ def fly_mission(
     result = FlightResult(fm.Outcome.TIMED_OUT, "did not finish", legs=machine.legs)
     waiting: list = []  # fault events the machine does not take yet (it queues them, as live)
     _perform(vehicle, machine.start(vehicle.tick()), result)
+    substeps = _substeps(TICK_S)
     while not machine.finished and sim.t_s < _LIMIT_S:
-        for step_s in _substeps(TICK_S):
-            vehicle.stream()
-            vehicle.receive_setpoints()
-            for sample in vehicle.samples():
-                for record in pipeline.feed(sample) if pipeline else ():
-                    _emit(result, record.get("t_vehicle_s") or sim.t_s, record["event"],
-                          **{k: v for k, v in record.items()
-                             if k not in ("event", "t_vehicle_s")})  # fmt: skip
-                    typed = fault_event(record)
-                    if typed is not None:
-                        waiting.append(typed)
-            sim.advance(step_s)
+        # Substeps at which nothing is due are simulated with the one before, in one advance()
+        # call: the plant takes the same steps, the vehicle does nothing at them.
+        pending: list[float] = []
+        for step_s in substeps:
+            if pending and not vehicle.quiet_until(sim.t_s + sum(pending)):
+                sim.advance(*pending)
+                pending = []
+            if not pending:
+                _exchange(vehicle, pipeline, result, waiting)
+            pending.append(step_s)
+        sim.advance(*pending)
         tick = vehicle.tick()
         while waiting and machine.accepts_faults:
             _perform(vehicle, machine.on_fault(waiting.pop(0), tick), result)
         _perform(vehicle, machine.on_tick(tick), result)
     result.t_end_s = sim.t_s
     return result
+
+
+def _exchange(vehicle: _LockstepVehicle, pipeline: FaultPipeline | None, result: FlightResult,
+              waiting: list) -> None:  # fmt: skip
+    """What passes between the GCS and the vehicle now: a setpoint up, telemetry down into the
+    fault pipeline, its events reported and the fault events kept for the machine."""
+    vehicle.stream()
+    vehicle.receive_setpoints()
+    for sample in vehicle.samples():
+        for record in pipeline.feed(sample) if pipeline else ():
+            fields = {k: v for k, v in record.items() if k not in ("event", "t_vehicle_s")}
+            _emit(result, record.get("t_vehicle_s") or vehicle.sim.t_s, record["event"], **fields)
+            typed = fault_event(record)
+            if typed is not None:
+                waiting.append(typed)
 
 
 def _substeps(tick_s: float) -> list[float]:

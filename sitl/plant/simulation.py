@@ -139,11 +139,13 @@ class Simulation:
         """Simulated seconds since start (a whole number of physics steps)."""
         return self._step * self._dt_s
 
-    def advance(self, dt_s: float) -> None:
-        """Run physics and controller for dt_s simulated seconds (whole steps, no drift)."""
-        if not 0.0 <= dt_s < math.inf:  # also refuses NaN
-            raise ValueError(f"dt_s must be finite and >= 0, got {dt_s}")
-        self._time_target_s += dt_s
+    def advance(self, dt_s: float, *then_s: float) -> None:
+        """Run physics and controller for dt_s simulated seconds (whole steps, no drift), and
+        then for each of then_s: in one call, the steps of one advance() each."""
+        for duration_s in (dt_s, *then_s):
+            if not 0.0 <= duration_s < math.inf:  # also refuses NaN
+                raise ValueError(f"dt_s must be finite and >= 0, got {duration_s}")
+            self._time_target_s += duration_s  # summed as one call each would
         target_step = math.floor(self._time_target_s * self.physics_hz + 1e-6)
         while self._step < target_step:
             stop = min(target_step, self._fault_step)

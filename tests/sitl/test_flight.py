@@ -8,7 +8,7 @@ import pytest
 
 from qball_gcs.config.mission import load_mission
 from qball_gcs.flight.machine import Outcome
-from sitl import ScheduledFault, fly_mission
+from sitl import ScheduledFault, flight, fly_mission
 
 
 def test_fig1a_flies_as_planned():
@@ -69,3 +69,15 @@ def test_the_direct_telemetry_flies_as_the_mavlink_messages_do():
     assert direct.named("fault_identified")  # diagnosis ran and acted
     assert direct.events == mavlink.events
     assert direct.t_end_s == mavlink.t_end_s
+
+
+def test_quiet_substeps_run_together_fly_the_same_flight(monkeypatch):
+    """fly_mission simulates the substeps at which nothing is due in one advance() with the
+    one before; every substep on its own (nothing ever quiet) gives the same flight."""
+    mission, config = load_mission("fig2")
+    faults = [ScheduledFault(31.5, 2, 0.4)]
+    merged = fly_mission(mission, config, faults=faults, seed=4)
+    monkeypatch.setattr(flight._LockstepVehicle, "quiet_until", lambda self, t_s: False)
+    each = fly_mission(mission, config, faults=faults, seed=4)
+    assert merged.named("fault_identified")
+    assert merged.events == each.events and merged.t_end_s == each.t_end_s

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from qball_gcs.core import model
-from sitl.plant.faults import FaultSchedule
+from sitl.plant.faults import FaultSchedule, ScheduledFault
 from sitl.plant.sensors import SensorNoise
 from sitl.plant.simulation import Simulation
 
@@ -262,3 +262,22 @@ def test_from_the_ground_straight_to_a_target_lifts_off_and_arrives(qball):
     lifted = np.flatnonzero(trace[:, 1 + model.IZ] > 0.01)
     assert lifted.size and trace[lifted[0], 0] < 1.0
     assert sim.sensors().position_ned_m == pytest.approx((1.5, 0.0, -0.3), abs=0.05)
+
+
+def test_one_advance_of_several_durations_is_those_advances_one_by_one(qball):
+    """advance(a, b, ...) (the lockstep flight's quiet substeps) takes the same steps as one
+    advance() each, through a scheduled fault and a landing's disarm, to the bit."""
+    sims = [_hovering(qball, seed=3) for _ in range(2)]
+    for sim in sims:
+        sim.schedule_faults([ScheduledFault(t_s=6.105, rotor=2, w=0.3)])
+    for k in range(300):
+        if k == 100:
+            for sim in sims:
+                sim.command_land()
+        durations = (0.01, 0.01, 0.003 * (k % 3))
+        sims[0].advance(*durations)
+        for duration_s in durations:
+            sims[1].advance(duration_s)
+        assert sims[0].t_s == sims[1].t_s and sims[0].armed == sims[1].armed
+        assert sims[0].true_state.tobytes() == sims[1].true_state.tobytes()
+    assert not sims[0].armed  # it landed and disarmed on the way
