@@ -17,7 +17,7 @@ import numpy as np
 from numba import njit
 
 from qball_gcs.core import model as qmodel
-from qball_gcs.core.model import IMOTOR, IPSI, IR, IVX, IZ, N_STATE, state_derivative
+from qball_gcs.core.model import IMOTOR, IPSI, IR, IVX, IZ, N_STATE, state_derivative_into
 from sitl.plant import control_law, controller
 from sitl.plant.control_law import (
     MODE_OFF,
@@ -69,22 +69,24 @@ def pack_fixed(model_consts, gains, noise_std) -> np.ndarray:
 
 
 @njit  # not cached on its own: it calls the model (compiled into kernel()'s cache)
-def rk4_step_inplace(state, pwm_cmd, loss, consts, dt_s, scratch):
+def rk4_step_inplace(state, pwm_cmd, loss, consts, dt_s, scratch, k):
     """qball_gcs.core.model.rk4_step, bit for bit, updating `state` in place.
 
-    The same derivative and the same arithmetic in the same order, without the ten temporary
-    arrays the expression form allocates per step (about a quarter of the loop's time).
+    The same derivative and the same arithmetic in the same order, without the temporary
+    arrays the expression form allocates per step: `scratch` (N_STATE,) holds the stages and
+    `k` (4, N_STATE) the four slopes.
     """
-    k1 = state_derivative(state, pwm_cmd, loss, consts)
+    k1, k2, k3, k4 = k[0], k[1], k[2], k[3]
+    state_derivative_into(state, pwm_cmd, loss, consts, k1)
     for i in range(N_STATE):
         scratch[i] = state[i] + 0.5 * dt_s * k1[i]
-    k2 = state_derivative(scratch, pwm_cmd, loss, consts)
+    state_derivative_into(scratch, pwm_cmd, loss, consts, k2)
     for i in range(N_STATE):
         scratch[i] = state[i] + 0.5 * dt_s * k2[i]
-    k3 = state_derivative(scratch, pwm_cmd, loss, consts)
+    state_derivative_into(scratch, pwm_cmd, loss, consts, k3)
     for i in range(N_STATE):
         scratch[i] = state[i] + dt_s * k3[i]
-    k4 = state_derivative(scratch, pwm_cmd, loss, consts)
+    state_derivative_into(scratch, pwm_cmd, loss, consts, k4)
     for i in range(N_STATE):
         state[i] = state[i] + dt_s / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
 
@@ -180,6 +182,7 @@ def run_steps(
     """
     meas = np.empty(12)
     scratch = np.empty(N_STATE)
+    slopes = np.empty((4, N_STATE))
     weight = consts[0] * consts[1]  # m g (model_constants layout)
     for done in range(n_steps):
         step = int(status[ST_STEP])
@@ -203,7 +206,7 @@ def run_steps(
                 pwm_cmd,
             )
         psi_before = state[IPSI] if status[ST_ON_GROUND] != 0.0 else math.nan
-        rk4_step_inplace(state, pwm_cmd, loss, consts, dt_s, scratch)
+        rk4_step_inplace(state, pwm_cmd, loss, consts, dt_s, scratch, slopes)
         on_ground = _ground_contact(state, psi_before)
         if on_ground:
             # Resting needs the thrust below the weight; otherwise it is lifting off.
