@@ -116,8 +116,7 @@ def mix(u_z, tau_theta, tau_phi, tau_psi, cc, pwm_out):
     d12 = 0.5 * tau_theta / (k * arm)
     d34 = 0.5 * tau_phi / (k * arm)
     yaw = 0.25 * tau_psi / (k * kpsi)
-    base = np.empty(4)
-    base[0], base[1], base[2], base[3] = d12, -d12, d34, -d34
+    base = (d12, -d12, d34, -d34)  # a tuple: no array to allocate per control update
     for i in range(4):
         pwm_out[i] = base[i] + (yaw if i < 2 else -yaw)
     high, low = _spread(pwm_out)
@@ -280,8 +279,9 @@ def _position_law(meas, sp, mem, cc, k_pos, dt_s, on_ground, integrate, integrat
     e[17] = -spsi * mem[MEM_IX] + cpsi * mem[MEM_IY]
     e[18] = mem[MEM_IZ]
     e[19] = mem[MEM_IPSI]
-    v = _gain_times(k_pos, e)
-    return (m * g + duz_ff + v[0]) / tilt_cos, v[1], v[2], v[3]
+    v0, v1, v2, v3 = (_gain_row(k_pos, 0, e), _gain_row(k_pos, 1, e), _gain_row(k_pos, 2, e),
+                      _gain_row(k_pos, 3, e))  # fmt: skip
+    return (m * g + duz_ff + v0) / tilt_cos, v1, v2, v3
 
 
 @njit(cache=True)
@@ -302,20 +302,16 @@ def _attitude_law(meas, sp, mem, cc, k_att, dt_s, integrate, integrate_yaw):
     e[3], e[4], e[5] = meas[9], meas[10], meas[11]
     e[6], e[7], e[8] = tth_lag, tph_lag, tps_lag
     e[9], e[10], e[11] = mem[MEM_IPHI_ATT], mem[MEM_ITHETA_ATT], mem[MEM_IPSI_ATT]
-    v = _gain_times(k_att, e)
-    return sp[SP_THRUST], v[0], v[1], v[2]
+    return sp[SP_THRUST], _gain_row(k_att, 0, e), _gain_row(k_att, 1, e), _gain_row(k_att, 2, e)
 
 
 @njit(cache=True)
-def _gain_times(gain, e):
-    """-gain @ e without allocating a temporary per row."""
-    out = np.zeros(gain.shape[0])
-    for i in range(gain.shape[0]):
-        acc = 0.0
-        for j in range(gain.shape[1]):
-            acc -= gain[i, j] * e[j]
-        out[i] = acc
-    return out
+def _gain_row(gain, i, e):
+    """Row i of -gain @ e, summed left to right (no array allocated for the product)."""
+    acc = 0.0
+    for j in range(gain.shape[1]):
+        acc -= gain[i, j] * e[j]
+    return acc
 
 
 @njit(cache=True)
