@@ -24,12 +24,22 @@ from sitl.plant import generic_x as gx
 from sitl.plant import lockstep as ls
 from sitl.plant import lockstep_aero as la
 from sitl.plant.faults import FaultSchedule, ScheduledFault
-from sitl.plant.sensors import SensorNoise, SensorReadings, read_sensors, specific_force_body
+from sitl.plant.sensors import (
+    N_NORMALS,
+    NormalStream,
+    SensorNoise,
+    SensorReadings,
+    readings_of,
+    specific_force_body,
+    specific_force_floats,
+)
 
 _NOISE_ROWS = 2048  # control updates per refill of the controller's noise buffer
 _AIR_NOISE_ROWS = 8192  # physics steps per refill of the wind and vibration noise buffer
 _LAND_FLOOR_M = -0.3  # the land setpoint keeps going this far below the ground: a firm touchdown
 _POSITION_FAMILY = ("position", "velocity", "land")
+# the controller mode of each request (the rest fly the position controller)
+_MODES = {"idle": law.MODE_IDLE, "attitude": law.MODE_ATTITUDE, "motors": law.MODE_DIRECT}
 
 
 @dataclass(frozen=True)
@@ -107,6 +117,7 @@ class Simulation:
         control_seed, sensor_seed, air_seed = np.random.SeedSequence(seed).spawn(3)
         self._control_rng = np.random.default_rng(control_seed)
         self._sensor_rng = np.random.default_rng(sensor_seed)
+        self._sensor_normals = NormalStream(self._sensor_rng)  # the readings' only draws
         self._air_rng = np.random.default_rng(air_seed)
         self._noise_buf = np.empty((0, 12))
         self._air = np.zeros(la.N_AIR)
@@ -128,11 +139,13 @@ class Simulation:
         """Simulated seconds since start (a whole number of physics steps)."""
         return self._step * self._dt_s
 
-    def advance(self, dt_s: float) -> None:
-        """Run physics and controller for dt_s simulated seconds (whole steps, no drift)."""
-        if not 0.0 <= dt_s < math.inf:  # also refuses NaN
-            raise ValueError(f"dt_s must be finite and >= 0, got {dt_s}")
-        self._time_target_s += dt_s
+    def advance(self, dt_s: float, *then_s: float) -> None:
+        """Run physics and controller for dt_s simulated seconds (whole steps, no drift), and
+        then for each of then_s: in one call, the steps of one advance() each."""
+        for duration_s in (dt_s, *then_s):
+            if not 0.0 <= duration_s < math.inf:  # also refuses NaN
+                raise ValueError(f"dt_s must be finite and >= 0, got {duration_s}")
+            self._time_target_s += duration_s  # summed as one call each would
         target_step = math.floor(self._time_target_s * self.physics_hz + 1e-6)
         while self._step < target_step:
             stop = min(target_step, self._fault_step)
@@ -239,11 +252,7 @@ class Simulation:
         self._status[ls.ST_DISARM_ON_TOUCHDOWN] = 1.0 if request == "land" else 0.0
         if not self._armed:
             return
-        mode = {
-            "idle": law.MODE_IDLE,
-            "attitude": law.MODE_ATTITUDE,
-            "motors": law.MODE_DIRECT,
-        }.get(request, law.MODE_POSITION)
+        mode = _MODES.get(request, law.MODE_POSITION)
         if mode != previous:
             self._mem[: law.MEM_MOTOR] = 0.0
             # The reference model starts from where the vehicle is, as it is moving.
@@ -268,11 +277,12 @@ class Simulation:
         """Track a position with optional velocity and acceleration feed-forward (NED, yaw NED)."""
         sp = self._sp
         psi = self._yaw_or_current(yaw_rad)
-        sp[law.SP_X : law.SP_Z + 1] = frames.paper_from_ned(*_vec3(position_ned_m, "position"))
+        pos = frames.paper_from_ned(*_vec3(position_ned_m, "position"))
         vel = (0.0, 0.0, 0.0) if velocity_ned_m_s is None else _vec3(velocity_ned_m_s, "velocity")
         acc = (0.0, 0.0, 0.0) if accel_ned_m_s2 is None else _vec3(accel_ned_m_s2, "accel")
-        sp[law.SP_VX : law.SP_VZ + 1] = frames.paper_from_ned(*vel)
-        sp[law.SP_AX : law.SP_AZ + 1] = frames.paper_from_ned(*acc)
+        # position, velocity and acceleration lie next to each other: one numpy call
+        sp[law.SP_X : law.SP_AZ + 1] = (*pos, *frames.paper_from_ned(*vel),
+                                        *frames.paper_from_ned(*acc))  # fmt: skip
         sp[law.SP_PSI] = psi
         sp[law.SP_INTEGRATE] = 0.0
         # Only a bare position is smoothed; a setpoint with velocity is a trajectory already.
@@ -352,10 +362,9 @@ class Simulation:
         reads the vibration, scaled by the rotors' mean speed over their hover speed.
         """
         if not self._aero:
-            force = specific_force_body(self._state, self._loss, self.params, self.landed)
-            return read_sensors(
-                self.t_s, self._state, self._pwm_cmd, force, self.noise, self._sensor_rng
-            )
+            state = self._state.tolist()
+            force = specific_force_floats(state, self._loss.tolist(), self.params, self.landed)
+            return self._read(state, self._pwm_cmd.tolist(), force)
         wind_now = self._air[la.A_WIND : la.A_WIND + 3]
         state = self._state.copy()
         if self.landed:
@@ -368,12 +377,16 @@ class Simulation:
             la.qball_drag_body(state, wind_now, self._air_fixed[la.AF_QBALL_DRAG :], drag)
             force = force + drag / self.params.mass_kg
         if not self._generic:
-            return read_sensors(self.t_s, state, self._pwm_cmd, force, self.noise, self._sensor_rng)
+            return self._read(state.tolist(), self._pwm_cmd.tolist(), force.tolist())
         spin = float(np.mean(state[qmodel.IMOTOR :])) / self._hover_speed
         vib = self._air[la.A_VIB_OUT : la.A_VIB_OUT + 6] * spin
         state[qmodel.IP : qmodel.IR + 1] += vib[3:]
         cmd = self._air[la.A_CMD : la.A_CMD + 4]
-        return read_sensors(self.t_s, state, cmd, force + vib[:3], self.noise, self._sensor_rng)
+        return self._read(state.tolist(), cmd.tolist(), (force + vib[:3]).tolist())
+
+    def _read(self, state: list, pwm_cmd: list, force: list | tuple) -> SensorReadings:
+        normals = self._sensor_normals.take(N_NORMALS)
+        return readings_of(self.t_s, state, pwm_cmd, force, self.noise, normals)
 
     @property
     def wind_ned_m_s(self) -> tuple[float, float, float]:
@@ -409,7 +422,7 @@ class Simulation:
 
 
 def _vec3(values: Sequence[float], what: str) -> tuple[float, float, float]:
-    out = tuple(float(v) for v in values)
-    if len(out) != 3 or not all(math.isfinite(v) for v in out):
+    out = tuple(map(float, values))
+    if len(out) != 3 or not all(map(math.isfinite, out)):
         raise ValueError(f"{what} must be three finite numbers, got {values!r}")
     return out
