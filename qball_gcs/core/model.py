@@ -64,6 +64,14 @@ def hover_state(params: VehicleParams, x_m=0.0, y_m=0.0, z_m=0.0, psi_rad=0.0) -
 @njit(cache=True)
 def state_derivative(state, pwm_cmd, loss, consts):
     """d state / dt for motor commands `pwm_cmd` (4,) and losses of effectiveness `loss` (4,)."""
+    out = np.empty(N_STATE)
+    state_derivative_into(state, pwm_cmd, loss, consts, out)
+    return out
+
+
+@njit(cache=True)
+def state_derivative_into(state, pwm_cmd, loss, consts, out):
+    """`state_derivative` written into `out` (16,): the filter's inner loop allocates nothing."""
     m, g, arm, k, kpsi = consts[_M], consts[_G], consts[_L], consts[_K], consts[_KPSI]
     jx, jy, jz, omega, sat = consts[_JX], consts[_JY], consts[_JZ], consts[_OMEGA], consts[_SAT]
     phi, theta, psi = state[IPHI], state[ITHETA], state[IPSI]
@@ -81,7 +89,6 @@ def state_derivative(state, pwm_cmd, loss, consts):
     cth, sth = math.cos(theta), math.sin(theta)
     cpsi, spsi = math.cos(psi), math.sin(psi)
 
-    out = np.empty(N_STATE)
     out[IX] = state[IVX]
     out[IY] = state[IVY]
     out[IZ] = state[IVZ]
@@ -97,7 +104,6 @@ def state_derivative(state, pwm_cmd, loss, consts):
     for i in range(4):
         command = min(max(pwm_cmd[i], 0.0), sat)
         out[IMOTOR + i] = omega * (command - state[IMOTOR + i])
-    return out
 
 
 @njit(cache=True)

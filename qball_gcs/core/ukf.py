@@ -68,35 +68,36 @@ def propagate_sigmas(sigmas, seg_dt_s, seg_pwm, consts, max_step_s):
 
     The input is piecewise constant: `seg_pwm[k]` (4,) held for `seg_dt_s[k]` seconds, in order,
     integrated in steps of at most `max_step_s`. Each step is `model.rk4_step` (same stages, same
-    `model.state_derivative`) written without its temporary arrays, which halves the allocations
-    of this innermost loop; tests hold it equal to `model.rk4_step`.
+    `model.state_derivative`) written without temporary arrays: the stages go into buffers made
+    once per call and each point is integrated in place in its output row. The arithmetic is
+    rk4_step's, operation for operation; tests hold it equal to `model.rk4_step`.
     w is a random walk, so its part of each sigma point is carried unchanged.
     """
     n_sigma, n = sigmas.shape[0], ILOSS
     out = np.empty_like(sigmas)
-    stage = np.empty(n)
+    stage, k1, k2, k3, k4 = np.empty(n), np.empty(n), np.empty(n), np.empty(n), np.empty(n)
     for i in range(n_sigma):
-        state = sigmas[i, :n].copy()
-        loss = sigmas[i, n:].copy()
+        state = out[i, :n]
+        state[:] = sigmas[i, :n]
+        loss = sigmas[i, n:]
         for k in range(seg_dt_s.shape[0]):
             pwm = seg_pwm[k]
             n_steps = max(1, int(math.ceil(seg_dt_s[k] / max_step_s - 1e-9)))
             h = seg_dt_s[k] / n_steps
             for _ in range(n_steps):
-                k1 = model.state_derivative(state, pwm, loss, consts)
+                model.state_derivative_into(state, pwm, loss, consts, k1)
                 for j in range(n):
                     stage[j] = state[j] + 0.5 * h * k1[j]
-                k2 = model.state_derivative(stage, pwm, loss, consts)
+                model.state_derivative_into(stage, pwm, loss, consts, k2)
                 for j in range(n):
                     stage[j] = state[j] + 0.5 * h * k2[j]
-                k3 = model.state_derivative(stage, pwm, loss, consts)
+                model.state_derivative_into(stage, pwm, loss, consts, k3)
                 for j in range(n):
                     stage[j] = state[j] + h * k3[j]
-                k4 = model.state_derivative(stage, pwm, loss, consts)
+                model.state_derivative_into(stage, pwm, loss, consts, k4)
                 for j in range(n):
                     state[j] += h / 6.0 * (k1[j] + 2.0 * k2[j] + 2.0 * k3[j] + k4[j])
-        out[i, :n] = state
-        out[i, n:] = loss
+        out[i, n:] = sigmas[i, n:]
     return out
 
 
