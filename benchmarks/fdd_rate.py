@@ -45,7 +45,7 @@ from qball_gcs.config.vehicle import load_vehicle_config  # noqa: E402
 from qball_gcs.core import model  # noqa: E402
 from qball_gcs.core.fdd.pipeline import FaultPipeline  # noqa: E402
 from qball_gcs.core.fdd.settings import FddSettings  # noqa: E402
-from qball_gcs.core.ukf import N_FILTER, RotorLossEstimator  # noqa: E402
+from qball_gcs.core.ukf import N_FILTER, RotorLossEstimator, measurement_rows  # noqa: E402
 from qball_gcs.replay.pipeline import iter_telemetry, open_log  # noqa: E402
 from tests.core.closed_loop import Scenario, flyable_vehicle, simulate  # noqa: E402
 from tests.fdd_telemetry import telemetry_samples, write_tlog  # noqa: E402
@@ -118,6 +118,17 @@ def per_point_estimator(fx_factory):
             self._ukf = StockFilter(self.tuning)
             self._ukf.x, self._ukf.P = x, P
             self._fx = fx_factory(params)
+
+        def _predict_points(self, seg_dt_s, seg_pwm, q):
+            self._ukf.predict(self._propagate(self._ukf.draw(), seg_dt_s, seg_pwm), q)
+            return not self._constrain()
+
+        def _update_points(self, z, r, columns):
+            if not self._sigmas_fresh:
+                self._ukf.sigmas_f = self._ukf.draw()
+            rows = measurement_rows(self._ukf.sigmas_f, columns, self._thrust_per_kg)
+            self._ukf.update(z, r, rows)
+            self._constrain()
 
         def _propagate(self, sigmas, seg_dt_s, seg_pwm):
             max_step = self.tuning.max_rk4_step_s

@@ -14,7 +14,9 @@ The filter is filterpy's: Merwe scaled sigma points and weights, its unscented t
 predict and update, computed on whole arrays by `core/unscented.py` (tests hold a cycle equal to
 filterpy's own UnscentedKalmanFilter). `propagate_sigmas` pushes all 41 sigma points through the
 model in one compiled call (filterpy would call a Python f(x) 41 times), and h(x) of every
-measurement is evaluated for all points at once.
+measurement is evaluated for all points at once. A predict (draw, propagate, transform, redraw,
+clip) and an update (h, update, clip) are one compiled call each: the Python around the filter
+costs as much as its arithmetic otherwise.
 
 Bounds on w: the mean of w is projected onto [0, 1] after every predict and update (state
 clipping). Sigma points are left as drawn: the model is linear in w, so a sigma point slightly
@@ -46,7 +48,14 @@ from qball_gcs.core.ukf_values import (
     StreamStatus,
     UkfTuning,
 )
-from qball_gcs.core.unscented import SigmaPointFilter
+from qball_gcs.core.unscented import (
+    _OK,
+    _S_NOT_DEFINITE,
+    SigmaPointFilter,
+    _sigma_points,
+    _transform,
+    _update,
+)
 
 __all__ = [
     "ILOSS",
@@ -114,6 +123,8 @@ _COLUMNS = {
     "rates": (model.IP, model.IP + 1, model.IP + 2),
     "imu": (model.IP, model.IP + 1, model.IP + 2, _ZERO, _ZERO, _THRUST),
 }
+_WHOLE_PARTS = (("position", "position"), ("attitude", "attitude"), ("imu", "imu"))
+_NO_POINTS = np.empty((0, N_FILTER))  # sigmas_f before the first draw
 
 
 @njit(cache=True)
@@ -164,6 +175,39 @@ def _clip_unit(x, start):
     return moved
 
 
+@njit(cache=True)
+def _predict_kernel(x, P, scale, wm, wc, q, seg_dt_s, seg_pwm, consts, max_step_s):
+    """One predict in one compiled call, in SigmaPointFilter's order: draw the points of x and
+    P, propagate_sigmas, unscented transform plus q, redraw sigmas_f from the prior, clip w.
+    (x, P, sigmas_f, ok, moved): ok False if a covariance was not positive definite, moved
+    True if the clip moved x (sigmas_f were drawn before it)."""
+    sigmas, ok = _sigma_points(x, P, scale)
+    if not ok:
+        return x, P, sigmas, False, False
+    propagated = propagate_sigmas(sigmas, seg_dt_s, seg_pwm, consts, max_step_s)
+    x_prior, p_prior, _ = _transform(propagated, wm, wc, q)
+    sigmas_f, ok = _sigma_points(x_prior, p_prior, scale)
+    moved = ok and _clip_unit(x_prior, ILOSS)
+    return x_prior, p_prior, sigmas_f, ok, moved
+
+
+@njit(cache=True)
+def _update_kernel(x, P, sigmas_f, redraw, scale, wm, wc, z, R, columns, thrust_per_kg):
+    """One update in one compiled call: sigmas_f (drawn again from x and P if `redraw`), h of
+    every point (measurement_rows), SigmaPointFilter's update, clip w. (x, P, sigmas_f, y, SI,
+    nis, status) with unscented's status codes; on failure x and P are the ones given."""
+    if redraw:
+        sigmas_f, ok = _sigma_points(x, P, scale)
+        if not ok:
+            return x, P, sigmas_f, z, R, 0.0, _S_NOT_DEFINITE
+    rows = measurement_rows(sigmas_f, columns, thrust_per_kg)
+    x_post, p_post, y, si, nis, status = _update(x, P, sigmas_f, wm, wc, z, R, rows)
+    if status != _OK:
+        return x, P, sigmas_f, y, si, nis, status
+    _clip_unit(x_post, ILOSS)
+    return x_post, p_post, sigmas_f, y, si, nis, status
+
+
 class RotorLossEstimator:
     """UKF over the model state and w1..w4, fed by PWM, position, attitude and IMU samples.
 
@@ -200,6 +244,7 @@ class RotorLossEstimator:
             "rates": np.eye(3) * self.tuning.r_gyro_rad_s**2,
             "imu": np.diag([self.tuning.r_gyro_rad_s**2] * 3 + [self.tuning.r_accel_m_s2**2] * 3),
         }
+        self._max_rk4_step_s = self.tuning.max_rk4_step_s
         self._stacked_parts: dict[tuple[str, ...], tuple[np.ndarray, np.ndarray]] = {}
         self._t_s = float(t0_s)
         self._pwm: np.ndarray | None = None  # input in force from the filter time on
@@ -265,6 +310,13 @@ class RotorLossEstimator:
         finite); returns True if any part was used (`last_nis["stacked"]` then holds the NIS).
         """
         t_s = float(t_s)
+        parts = (xyz_m, euler_rad, rates_rad_s, specific_force_m_s2)
+        if all(part is not None for part in parts):  # what the pipeline sends: one array
+            z = np.array([*xyz_m, *euler_rad, *rates_rad_s, *specific_force_m_s2], np.float64)
+            if z.shape == (12,) and math.isfinite(t_s) and _all_finite(z):
+                psi_est = self._ukf.x[model.IPSI]
+                z[5] = psi_est + math.remainder(z[5] - psi_est, 2.0 * math.pi)
+                return self._stack_admitted(t_s, z, _WHOLE_PARTS)
         parts = []
         if xyz_m is not None:
             parts.append(("position", np.asarray(xyz_m, float), "position"))
@@ -279,16 +331,31 @@ class RotorLossEstimator:
             else:
                 z = np.concatenate([rates_rad_s, specific_force_m_s2]).astype(np.float64)
                 parts.append(("imu", z, "imu"))
-        not_before = self._t_s
         if not parts:
             return False
         if not (math.isfinite(t_s) and all(_all_finite(p[1]) for p in parts)):
             parts = [p for p in parts if self._finite(p[1], t_s)]  # drop the bad parts only
-        kept = [p for p in parts if self._admit(p[0], t_s, not_before)]
-        if not kept:
+        if not parts:
             return False
-        keys = tuple(key for _, _, key in kept)
-        z = np.concatenate([p[1] for p in kept])
+        z = np.concatenate([p[1] for p in parts])
+        return self._stack_admitted(t_s, z, tuple((stream, key) for stream, _, key in parts))
+
+    def _stack_admitted(self, t_s, z, parts: tuple[tuple[str, str], ...]) -> bool:
+        """Admit each (stream, key) part of the stacked z (in order, not before the filter time)
+        and apply the ones admitted as one update; False if none was."""
+        not_before = self._t_s
+        admitted = [self._admit(stream, t_s, not_before) for stream, _ in parts]
+        if not any(admitted):
+            return False
+        if not all(admitted):  # keep z's blocks of the admitted parts
+            blocks, i = [], 0
+            for (_, key), used in zip(parts, admitted, strict=True):
+                size = len(_COLUMNS[key])
+                if used:
+                    blocks.append(z[i : i + size])
+                i += size
+            z = np.concatenate(blocks)
+        keys = tuple(key for (_, key), used in zip(parts, admitted, strict=True) if used)
         self._apply("stacked", t_s, z, keys)
         return True
 
@@ -403,21 +470,30 @@ class RotorLossEstimator:
 
     def _apply(self, nis_key, t_s, z, keys: tuple[str, ...]) -> None:
         """Predict to `t_s`, update with `z`, measured as the _COLUMNS `keys`, stacked."""
-        ukf = self._ukf
-        x_before = ukf.x.copy()
+        x_before = self._ukf.x  # predict and update make new arrays: this one stays as it is
         try:
             self._predict_to(t_s)
-            if not self._sigmas_fresh:  # a second update at the same time, or x was clipped
-                ukf.sigmas_f = ukf.draw()
-            r, columns = self._stacked(keys)
-            ukf.update(z, r, measurement_rows(ukf.sigmas_f, columns, self._thrust_per_kg))
+            self._update_points(z, *self._stacked(keys))
         except np.linalg.LinAlgError:
             self._reset(x_before, t_s)
             return
-        self._constrain()
         self._sigmas_fresh = False
-        self.last_nis[nis_key] = ukf.nis
-        self.last_nis_per_dim[nis_key] = self.last_nis[nis_key] / len(z)  # about 1 if consistent
+        nis = self._ukf.nis
+        self.last_nis[nis_key] = nis
+        self.last_nis_per_dim[nis_key] = nis / len(z)  # about 1 if consistent
+
+    def _update_points(self, z, r, columns) -> None:
+        """SigmaPointFilter's update with h of the `columns` and noise r, then the clip of w
+        (see _update_kernel); sigmas_f are drawn again unless fresh from the predict (a second
+        update at the same time, or x was clipped). Raises LinAlgError as the filter would."""
+        ukf, fresh = self._ukf, self._sigmas_fresh
+        x, p, sigmas_f, y, si, nis, status = _update_kernel(
+            ukf.x, ukf.P, ukf.sigmas_f if fresh else _NO_POINTS, not fresh, ukf.scale,
+            ukf.Wm, ukf.Wc, z, r, columns, self._thrust_per_kg,
+        )  # fmt: skip
+        if status != _OK:
+            raise np.linalg.LinAlgError(f"update failed (status {status})")
+        ukf.x, ukf.P, ukf.sigmas_f, ukf.y, ukf.SI, ukf.nis = x, p, sigmas_f, y, si, nis
 
     def _reset(self, x_good: np.ndarray, t_s: float) -> None:
         """Numerical failure (covariance lost definiteness): keep the last good mean, restart P.
@@ -447,32 +523,43 @@ class RotorLossEstimator:
 
     def _predict_chunk(self, t_end_s: float) -> None:
         seg_dt, seg_pwm = [], []
-        t = self._t_s
-        while self._pending and self._pending[0][0] <= t_end_s:
-            t_next, pwm_next = self._pending.pop(0)
-            if self._pwm is not None and t_next > t:
+        t, pwm, pending = self._t_s, self._pwm, self._pending
+        while pending and pending[0][0] <= t_end_s:
+            t_next, pwm_next = pending.pop(0)
+            if pwm is not None and t_next > t:
                 seg_dt.append(t_next - t)
-                seg_pwm.append(self._pwm)
-            t, self._pwm = t_next, pwm_next
-        if t_end_s > t and self._pwm is not None:
+                seg_pwm.append(pwm)
+            t, pwm = t_next, pwm_next
+        if t_end_s > t and pwm is not None:
             seg_dt.append(t_end_s - t)
-            seg_pwm.append(self._pwm)
+            seg_pwm.append(pwm)
         dt = t_end_s - self._t_s
-        self._t_s = t_end_s
+        self._t_s, self._pwm = t_end_s, pwm
         if not seg_dt:
             return
-        ukf = self._ukf
         # telemetry mostly comes at one rate: build Q once per dt (to the nanosecond, as stamps
         # in whole milliseconds give intervals that differ in the last bits)
         if self._q_dt_s is None or abs(dt - self._q_dt_s) > 1e-9:
             self._q, self._q_dt_s = np.diag(self._q_density * dt), dt
-        ukf.predict(self._propagate(ukf.draw(), np.array(seg_dt), np.array(seg_pwm)), self._q)
+        # one segment (an input per measurement) is a view of that input, not a new array
+        seg_pwm = seg_pwm[0].reshape(1, 4) if len(seg_pwm) == 1 else np.array(seg_pwm)
         # predict redraws sigmas_f from the prior; they stay valid unless the clip moved x
-        self._sigmas_fresh = not self._constrain()
+        self._sigmas_fresh = self._predict_points(np.array(seg_dt), seg_pwm, self._q)
 
-    def _propagate(self, sigmas, seg_dt_s, seg_pwm):
-        """Every sigma point through the model over the input segments (see propagate_sigmas)."""
-        return propagate_sigmas(sigmas, seg_dt_s, seg_pwm, self._consts, self.tuning.max_rk4_step_s)
+    def _predict_points(self, seg_dt_s, seg_pwm, q) -> bool:
+        """SigmaPointFilter's draw and predict with every sigma point through the model over
+        the input segments (propagate_sigmas), then the clip of w, in one compiled call (see
+        _predict_kernel). True if sigmas_f fit the clipped x. Raises LinAlgError as the filter
+        would (a covariance not positive definite)."""
+        ukf = self._ukf
+        x, p, sigmas_f, ok, moved = _predict_kernel(
+            ukf.x, ukf.P, ukf.scale, ukf.Wm, ukf.Wc, q, seg_dt_s, seg_pwm, self._consts,
+            self._max_rk4_step_s,
+        )  # fmt: skip
+        if not ok:
+            raise np.linalg.LinAlgError("covariance not positive definite")
+        ukf.x, ukf.P, ukf.sigmas_f = x, p, sigmas_f
+        return not moved
 
     def _constrain(self) -> bool:
         """Project the mean of w onto [0, 1]; True if that moved it."""

@@ -32,12 +32,14 @@ def merwe_weights(n: int, alpha: float, beta: float, kappa: float):
 
 
 @njit(cache=True)
-def _cholesky_lower(a):
-    """(L, ok): L lower triangular with L L^T = a; ok False when a is not positive definite."""
+def _cholesky_lower(a, scale=1.0):
+    """(L, ok): L lower triangular with L L^T = scale * a; ok False when that is not positive
+    definite. Each element is scaled as it is read: the same products as forming scale * a
+    first, without that matrix."""
     n = a.shape[0]
     low = np.zeros((n, n))
     for j in range(n):
-        d = a[j, j]
+        d = scale * a[j, j]
         for k in range(j):
             d -= low[j, k] * low[j, k]
         if not d > 0.0:
@@ -45,7 +47,7 @@ def _cholesky_lower(a):
         d = math.sqrt(d)
         low[j, j] = d
         for i in range(j + 1, n):
-            t = a[i, j]
+            t = scale * a[i, j]
             for k in range(j):
                 t -= low[i, k] * low[j, k]
             low[i, j] = t / d
@@ -56,7 +58,7 @@ def _cholesky_lower(a):
 def _sigma_points(x, P, scale):
     """(sigmas, ok) of merwe_sigma_points; U's row k is L's column k."""
     n = x.shape[0]
-    low, ok = _cholesky_lower(scale * P)
+    low, ok = _cholesky_lower(P, scale)
     sigmas = np.empty((2 * n + 1, n))
     sigmas[0] = x
     for k in range(n):
@@ -166,10 +168,10 @@ class SigmaPointFilter:
     update `y` is the innovation, `SI` the inverse of its covariance and `nis` y^T SI y.
     """
 
-    __slots__ = ("x", "P", "sigmas_f", "y", "SI", "nis", "Wm", "Wc", "_scale")
+    __slots__ = ("x", "P", "sigmas_f", "y", "SI", "nis", "Wm", "Wc", "scale")
 
     def __init__(self, n: int, *, alpha: float, beta: float, kappa: float):
-        self.Wm, self.Wc, self._scale = merwe_weights(n, alpha, beta, kappa)
+        self.Wm, self.Wc, self.scale = merwe_weights(n, alpha, beta, kappa)  # scale: lambda + n
         self.x = np.zeros(n)
         self.P = np.eye(n)
         self.sigmas_f: np.ndarray | None = None
@@ -179,7 +181,7 @@ class SigmaPointFilter:
 
     def draw(self) -> np.ndarray:
         """Sigma points of the current x and P."""
-        return merwe_sigma_points(self.x, self.P, self._scale)
+        return merwe_sigma_points(self.x, self.P, self.scale)
 
     def predict(self, propagated: np.ndarray, Q: np.ndarray) -> None:
         """The prior from the propagated points and process noise Q; redraws `sigmas_f`."""

@@ -14,7 +14,7 @@ import pytest
 from filterpy.kalman import MerweScaledSigmaPoints, UnscentedKalmanFilter
 
 from qball_gcs.core import model
-from qball_gcs.core.ukf import ILOSS, N_FILTER, RotorLossEstimator
+from qball_gcs.core.ukf import ILOSS, N_FILTER, RotorLossEstimator, propagate_sigmas
 
 _SLICES = {
     "position": slice(model.IX, model.IX + 3),
@@ -71,6 +71,13 @@ class _Oracle(RotorLossEstimator):
             return np.concatenate(parts)
 
         return h
+
+    def _predict_points(self, seg_dt_s, seg_pwm, q):
+        # the points through the shared model (propagate_sigmas), filterpy's predict, the clip
+        sigmas = propagate_sigmas(self._ukf.draw(), seg_dt_s, seg_pwm, self._consts,
+                                  self.tuning.max_rk4_step_s)  # fmt: skip
+        self._ukf.predict(sigmas, q)
+        return not self._constrain()
 
     def _apply(self, nis_key, t_s, z, keys):
         t = self.tuning
