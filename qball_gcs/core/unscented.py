@@ -69,6 +69,14 @@ def _sigma_points(x, P, scale):
 
 
 @njit(cache=True)
+def _add_symmetric(cov, i, j, value):
+    """cov[i, j] += value and, off the diagonal, cov[j, i] += value."""
+    cov[i, j] += value
+    if j != i:
+        cov[j, i] += value
+
+
+@njit(cache=True)
 def _transform(sigmas, wm, wc, noise_cov):
     """(mean, cov, residuals) of unscented_transform, in loops (the matrices are small)."""
     n_points, n = sigmas.shape
@@ -77,15 +85,39 @@ def _transform(sigmas, wm, wc, noise_cov):
         for i in range(n):
             mean[i] += wm[k] * sigmas[k, i]
     residuals = sigmas - mean
+    # cov[i, j] = noise + the sum over k, in order, of residuals[k, i] * (wc[k] * residuals[k, j]):
+    # the products wc[k] * residuals[k, j] are made once, the residuals are read as contiguous
+    # rows of their transpose, and four sums of a row of cov run side by side (each still adds
+    # its own terms in k order), so no sum waits on the one before it
+    res_t = np.empty((n, n_points))
+    weighted_t = np.empty((n, n_points))
+    for k in range(n_points):
+        for j in range(n):
+            res_t[j, k] = residuals[k, j]
+            weighted_t[j, k] = wc[k] * residuals[k, j]
     cov = noise_cov.copy()
     for i in range(n):
-        for j in range(i, n):
+        r_i = res_t[i]
+        j = i
+        while j + 4 <= n:
+            w0, w1, w2, w3 = weighted_t[j], weighted_t[j + 1], weighted_t[j + 2], weighted_t[j + 3]
+            a0 = a1 = a2 = a3 = 0.0
+            for k in range(n_points):
+                a0 += r_i[k] * w0[k]
+                a1 += r_i[k] * w1[k]
+                a2 += r_i[k] * w2[k]
+                a3 += r_i[k] * w3[k]
+            _add_symmetric(cov, i, j, a0)
+            _add_symmetric(cov, i, j + 1, a1)
+            _add_symmetric(cov, i, j + 2, a2)
+            _add_symmetric(cov, i, j + 3, a3)
+            j += 4
+        for rest in range(j, n):
+            w_rest = weighted_t[rest]
             acc = 0.0
             for k in range(n_points):
-                acc += residuals[k, i] * (wc[k] * residuals[k, j])
-            cov[i, j] += acc
-            if j != i:
-                cov[j, i] += acc
+                acc += r_i[k] * w_rest[k]
+            _add_symmetric(cov, i, rest, acc)
     return mean, cov, residuals
 
 

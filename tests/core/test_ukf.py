@@ -78,6 +78,40 @@ def test_a_predict_and_update_equal_filterpys_filter():
                                    atol=1e-12, err_msg=name)  # fmt: skip
 
 
+def _plain_transform(sigmas, wm, wc, noise):
+    """The unscented transform as plain sums in Python floats, each over the points in order."""
+    sigmas, noise = sigmas.tolist(), noise.tolist()
+    n_points, n = len(sigmas), len(sigmas[0])
+    mean = [0.0] * n
+    for k in range(n_points):
+        for i in range(n):
+            mean[i] += wm[k] * sigmas[k][i]
+    res = [[sigmas[k][i] - mean[i] for i in range(n)] for k in range(n_points)]
+    cov = [row[:] for row in noise]
+    for i in range(n):
+        for j in range(i, n):
+            acc = 0.0
+            for k in range(n_points):
+                acc += res[k][i] * (wc[k] * res[k][j])
+            cov[i][j] += acc
+            if j != i:
+                cov[j][i] += acc
+    return np.array(mean), np.array(cov), np.array(res)
+
+
+def test_the_unscented_transform_is_the_plain_sums_bit_for_bit():
+    """The compiled loops are arranged for speed, but each sum adds the same terms in the same
+    order: rearranging them must not change a flight by one bit."""
+    rng = np.random.default_rng(3)
+    for n_points, n in ((41, 20), (41, 12), (7, 3), (9, 4)):
+        sigmas, noise = rng.normal(size=(n_points, n)), _random_cov(rng, n)
+        wm, wc = rng.normal(size=n_points).tolist(), rng.normal(size=n_points).tolist()
+        ours = unscented._transform(sigmas, np.array(wm), np.array(wc), noise)
+        plain = _plain_transform(sigmas, wm, wc, noise)
+        for name, got, want in zip(("mean", "cov", "residuals"), ours, plain, strict=True):
+            np.testing.assert_array_equal(got, want, err_msg=f"{name} of {n_points} x {n}")
+
+
 def test_a_covariance_that_is_not_positive_definite_raises():
     with pytest.raises(np.linalg.LinAlgError):
         unscented.merwe_sigma_points(np.zeros(3), -np.eye(3), 1.0)
@@ -96,7 +130,7 @@ def test_sigma_propagation_is_the_model_step_by_step(vehicle):
         state = model.rk4_step(state, seg_pwm[0], loss, consts, 0.004)
         for _ in range(3):
             state = model.rk4_step(state, seg_pwm[1], loss, consts, 0.023 / 3)
-        np.testing.assert_allclose(row_out[:16], state, rtol=1e-12, atol=1e-14)
+        np.testing.assert_array_equal(row_out[:16], state)  # the same operations, bit for bit
         np.testing.assert_array_equal(row_out[16:], loss)
 
 
