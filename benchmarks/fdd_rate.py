@@ -123,6 +123,11 @@ def per_point_estimator(fx_factory):
             self._ukf.predict(self._propagate(self._ukf.draw(), seg_dt_s, seg_pwm), q)
             return not self._constrain()
 
+        def _predict_update_points(self, chunk, z, r, columns):
+            if chunk is not None:
+                self._sigmas_fresh = self._predict_points(*chunk)
+            self._update_points(z, r, columns)
+
         def _update_points(self, z, r, columns):
             if not self._sigmas_fresh:
                 self._ukf.sigmas_f = self._ukf.draw()

@@ -208,6 +208,23 @@ def _update_kernel(x, P, sigmas_f, redraw, scale, wm, wc, z, R, columns, thrust_
     return x_post, p_post, sigmas_f, y, si, nis, status
 
 
+@njit(cache=True)
+def _cycle_kernel(
+    x, P, scale, wm, wc, q, seg_dt_s, seg_pwm, consts, max_step_s, z, R, columns, thrust_per_kg
+):
+    """_predict_kernel then _update_kernel (the points drawn again if the clip moved x), in one
+    compiled call: (x, P, y, SI, nis, status)."""
+    x, P, sigmas_f, ok, moved = _predict_kernel(
+        x, P, scale, wm, wc, q, seg_dt_s, seg_pwm, consts, max_step_s
+    )
+    if not ok:
+        return x, P, z, R, 0.0, _S_NOT_DEFINITE
+    x, P, _, y, si, nis, status = _update_kernel(
+        x, P, sigmas_f, moved, scale, wm, wc, z, R, columns, thrust_per_kg
+    )
+    return x, P, y, si, nis, status
+
+
 class RotorLossEstimator:
     """UKF over the model state and w1..w4, fed by PWM, position, attitude and IMU samples.
 
@@ -472,8 +489,8 @@ class RotorLossEstimator:
         """Predict to `t_s`, update with `z`, measured as the _COLUMNS `keys`, stacked."""
         x_before = self._ukf.x  # predict and update make new arrays: this one stays as it is
         try:
-            self._predict_to(t_s)
-            self._update_points(z, *self._stacked(keys))
+            last_chunk = self._predict_to(t_s, defer_last=True)
+            self._predict_update_points(last_chunk, z, *self._stacked(keys))
         except np.linalg.LinAlgError:
             self._reset(x_before, t_s)
             return
@@ -481,6 +498,20 @@ class RotorLossEstimator:
         nis = self._ukf.nis
         self.last_nis[nis_key] = nis
         self.last_nis_per_dim[nis_key] = nis / len(z)  # about 1 if consistent
+
+    def _predict_update_points(self, chunk, z, r, columns) -> None:
+        """The predict of `chunk` ((seg_dt_s, seg_pwm, q) of _predict_points, or None: no
+        predict) and then the update of _update_points, in one compiled call (_cycle_kernel)."""
+        if chunk is None:
+            return self._update_points(z, r, columns)
+        ukf, (seg_dt_s, seg_pwm, q) = self._ukf, chunk
+        x, p, y, si, nis, status = _cycle_kernel(
+            ukf.x, ukf.P, ukf.scale, ukf.Wm, ukf.Wc, q, seg_dt_s, seg_pwm, self._consts,
+            self._max_rk4_step_s, z, r, columns, self._thrust_per_kg,
+        )  # fmt: skip
+        if status != _OK:
+            raise np.linalg.LinAlgError(f"predict or update failed (status {status})")
+        ukf.x, ukf.P, ukf.y, ukf.SI, ukf.nis, ukf.sigmas_f = x, p, y, si, nis, None
 
     def _update_points(self, z, r, columns) -> None:
         """SigmaPointFilter's update with h of the `columns` and noise r, then the clip of w
@@ -508,20 +539,26 @@ class RotorLossEstimator:
         self._t_s = max(self._t_s, t_s)
         self._sigmas_fresh = False
 
-    def _predict_to(self, t_s: float) -> None:
-        """Predict from the filter time to `t_s` with the input schedule; no-op if equal."""
+    def _predict_to(self, t_s: float, defer_last: bool = False):
+        """Predict from the filter time to `t_s` with the input schedule; no-op if equal.
+        With `defer_last` the last chunk's (seg_dt_s, seg_pwm, q) is returned instead of
+        predicted (None if there is none), for the caller to predict with its update."""
         if t_s <= self._t_s:
-            return
+            return None
         if self._pwm is None and not self._pending:
             self._t_s = t_s  # no input yet: nothing to predict with, measurements still update
-            return
+            return None
         if t_s - self._t_s > self.tuning.max_predict_step_s:
             self._long_gaps += 1
         while self._t_s < t_s:
             t_end = min(t_s, self._t_s + self.tuning.max_predict_step_s)
-            self._predict_chunk(t_end)
+            chunk = self._predict_chunk(t_end, defer_last and t_end == t_s)
+        return chunk
 
-    def _predict_chunk(self, t_end_s: float) -> None:
+    def _predict_chunk(self, t_end_s: float, defer: bool = False):
+        """Advance the filter time to `t_end_s` and predict over the inputs in force; with
+        `defer` return _predict_points' arguments instead (None if there is nothing to
+        predict)."""
         seg_dt, seg_pwm = [], []
         t, pwm, pending = self._t_s, self._pwm, self._pending
         while pending and pending[0][0] <= t_end_s:
@@ -536,15 +573,19 @@ class RotorLossEstimator:
         dt = t_end_s - self._t_s
         self._t_s, self._pwm = t_end_s, pwm
         if not seg_dt:
-            return
+            return None
         # telemetry mostly comes at one rate: build Q once per dt (to the nanosecond, as stamps
         # in whole milliseconds give intervals that differ in the last bits)
         if self._q_dt_s is None or abs(dt - self._q_dt_s) > 1e-9:
             self._q, self._q_dt_s = np.diag(self._q_density * dt), dt
         # one segment (an input per measurement) is a view of that input, not a new array
         seg_pwm = seg_pwm[0].reshape(1, 4) if len(seg_pwm) == 1 else np.array(seg_pwm)
+        chunk = (np.array(seg_dt), seg_pwm, self._q)
+        if defer:
+            return chunk
         # predict redraws sigmas_f from the prior; they stay valid unless the clip moved x
-        self._sigmas_fresh = self._predict_points(np.array(seg_dt), seg_pwm, self._q)
+        self._sigmas_fresh = self._predict_points(*chunk)
+        return None
 
     def _predict_points(self, seg_dt_s, seg_pwm, q) -> bool:
         """SigmaPointFilter's draw and predict with every sigma point through the model over
