@@ -71,7 +71,8 @@ def state_derivative(state, pwm_cmd, loss, consts):
 
 @njit(cache=True)
 def state_derivative_into(state, pwm_cmd, loss, consts, out):
-    """`state_derivative` written into `out` (N_STATE,): for loops that reuse one array."""
+    """`state_derivative` written into `out` (N_STATE,): the plant's and the filter's inner loops
+    reuse one array instead of allocating one per stage."""
     m, g, arm, k, kpsi = consts[_M], consts[_G], consts[_L], consts[_K], consts[_KPSI]
     jx, jy, jz, omega, sat = consts[_JX], consts[_JY], consts[_JZ], consts[_OMEGA], consts[_SAT]
     phi, theta, psi = state[IPHI], state[ITHETA], state[IPSI]

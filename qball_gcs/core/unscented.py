@@ -32,12 +32,14 @@ def merwe_weights(n: int, alpha: float, beta: float, kappa: float):
 
 
 @njit(cache=True)
-def _cholesky_lower(a):
-    """(L, ok): L lower triangular with L L^T = a; ok False when a is not positive definite."""
+def _cholesky_lower(a, scale=1.0):
+    """(L, ok): L lower triangular with L L^T = scale * a; ok False when that is not positive
+    definite. Each element is scaled as it is read: the same products as forming scale * a
+    first, without that matrix."""
     n = a.shape[0]
     low = np.zeros((n, n))
     for j in range(n):
-        d = a[j, j]
+        d = scale * a[j, j]
         for k in range(j):
             d -= low[j, k] * low[j, k]
         if not d > 0.0:
@@ -45,7 +47,7 @@ def _cholesky_lower(a):
         d = math.sqrt(d)
         low[j, j] = d
         for i in range(j + 1, n):
-            t = a[i, j]
+            t = scale * a[i, j]
             for k in range(j):
                 t -= low[i, k] * low[j, k]
             low[i, j] = t / d
@@ -56,7 +58,7 @@ def _cholesky_lower(a):
 def _sigma_points(x, P, scale):
     """(sigmas, ok) of merwe_sigma_points; U's row k is L's column k."""
     n = x.shape[0]
-    low, ok = _cholesky_lower(scale * P)
+    low, ok = _cholesky_lower(P, scale)
     sigmas = np.empty((2 * n + 1, n))
     sigmas[0] = x
     for k in range(n):
@@ -64,6 +66,14 @@ def _sigma_points(x, P, scale):
             sigmas[1 + k, j] = x[j] + low[j, k]
             sigmas[1 + n + k, j] = x[j] - low[j, k]
     return sigmas, ok
+
+
+@njit(cache=True)
+def _add_symmetric(cov, i, j, value):
+    """cov[i, j] += value and, off the diagonal, cov[j, i] += value."""
+    cov[i, j] += value
+    if j != i:
+        cov[j, i] += value
 
 
 @njit(cache=True)
@@ -75,15 +85,39 @@ def _transform(sigmas, wm, wc, noise_cov):
         for i in range(n):
             mean[i] += wm[k] * sigmas[k, i]
     residuals = sigmas - mean
+    # cov[i, j] = noise + the sum over k, in order, of residuals[k, i] * (wc[k] * residuals[k, j]):
+    # the products wc[k] * residuals[k, j] are made once, the residuals are read as contiguous
+    # rows of their transpose, and four sums of a row of cov run side by side (each still adds
+    # its own terms in k order), so no sum waits on the one before it
+    res_t = np.empty((n, n_points))
+    weighted_t = np.empty((n, n_points))
+    for k in range(n_points):
+        for j in range(n):
+            res_t[j, k] = residuals[k, j]
+            weighted_t[j, k] = wc[k] * residuals[k, j]
     cov = noise_cov.copy()
     for i in range(n):
-        for j in range(i, n):
+        r_i = res_t[i]
+        j = i
+        while j + 4 <= n:
+            w0, w1, w2, w3 = weighted_t[j], weighted_t[j + 1], weighted_t[j + 2], weighted_t[j + 3]
+            a0 = a1 = a2 = a3 = 0.0
+            for k in range(n_points):
+                a0 += r_i[k] * w0[k]
+                a1 += r_i[k] * w1[k]
+                a2 += r_i[k] * w2[k]
+                a3 += r_i[k] * w3[k]
+            _add_symmetric(cov, i, j, a0)
+            _add_symmetric(cov, i, j + 1, a1)
+            _add_symmetric(cov, i, j + 2, a2)
+            _add_symmetric(cov, i, j + 3, a3)
+            j += 4
+        for rest in range(j, n):
+            w_rest = weighted_t[rest]
             acc = 0.0
             for k in range(n_points):
-                acc += residuals[k, i] * (wc[k] * residuals[k, j])
-            cov[i, j] += acc
-            if j != i:
-                cov[j, i] += acc
+                acc += r_i[k] * w_rest[k]
+            _add_symmetric(cov, i, rest, acc)
     return mean, cov, residuals
 
 
@@ -166,10 +200,10 @@ class SigmaPointFilter:
     update `y` is the innovation, `SI` the inverse of its covariance and `nis` y^T SI y.
     """
 
-    __slots__ = ("x", "P", "sigmas_f", "y", "SI", "nis", "Wm", "Wc", "_scale")
+    __slots__ = ("x", "P", "sigmas_f", "y", "SI", "nis", "Wm", "Wc", "scale")
 
     def __init__(self, n: int, *, alpha: float, beta: float, kappa: float):
-        self.Wm, self.Wc, self._scale = merwe_weights(n, alpha, beta, kappa)
+        self.Wm, self.Wc, self.scale = merwe_weights(n, alpha, beta, kappa)  # scale: lambda + n
         self.x = np.zeros(n)
         self.P = np.eye(n)
         self.sigmas_f: np.ndarray | None = None
@@ -179,7 +213,7 @@ class SigmaPointFilter:
 
     def draw(self) -> np.ndarray:
         """Sigma points of the current x and P."""
-        return merwe_sigma_points(self.x, self.P, self._scale)
+        return merwe_sigma_points(self.x, self.P, self.scale)
 
     def predict(self, propagated: np.ndarray, Q: np.ndarray) -> None:
         """The prior from the propagated points and process noise Q; redraws `sigmas_f`."""
