@@ -421,7 +421,8 @@ class FaultPipeline:
         if tuning.window_s <= 0.0 or self._monitor.any_detected:
             return False
         t_s = estimate.t_s
-        verdict = self._tracking.observe(t_s, nis, estimate.state[model.IP : model.IR + 1])
+        rates = estimate.state[model.IP : model.IR + 1].tolist()
+        verdict = self._tracking.observe(t_s, nis, rates)
         if self._fit.verdict is None and self.settings.model_fit.window_s > 0.0:
             return False  # the model-fit check judges the start, and says more when it misses
         if not verdict.tracking:

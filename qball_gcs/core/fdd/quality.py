@@ -22,7 +22,7 @@ from __future__ import annotations
 
 from bisect import bisect_left, bisect_right, insort
 from collections import deque
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 from pydantic import BaseModel, ConfigDict, Field
 
@@ -72,11 +72,33 @@ class StreamQuality:
     samples: int
 
 
-@dataclass
 class Verdict:
-    ok: bool
-    reason: str = ""
-    figures: dict = field(default_factory=dict)
+    """Good enough to diagnose on, or why not; `figures` (rounded, for the events) are made when
+    first read: the pipeline judges ten times a second and reads them only to report a pause."""
+
+    __slots__ = ("ok", "reason", "streams", "reorder_depth_s", "_figures")
+
+    def __init__(self, ok: bool, reason: str, streams: dict, reorder_depth_s: float):
+        self.ok, self.reason = ok, reason
+        self.streams: dict[str, StreamQuality] = streams
+        self.reorder_depth_s = reorder_depth_s
+        self._figures: dict | None = None
+
+    @property
+    def figures(self) -> dict:
+        if self._figures is None:
+            self._figures = {name: _stream_figures(q) for name, q in self.streams.items()}
+            self._figures["reorder_depth_s"] = round(self.reorder_depth_s, 3)
+        return self._figures
+
+
+def _stream_figures(quality: StreamQuality) -> dict:
+    interval_s = quality.nominal_interval_s
+    return {
+        "loss": round(quality.loss, 3),
+        "longest_gap_s": round(quality.longest_gap_s, 3),
+        "rate_hz": None if interval_s is None else round(1.0 / interval_s, 1),
+    }
 
 
 class _StreamWindow:
@@ -219,17 +241,10 @@ class TelemetryQuality:
     def verdict(self, t_s: float) -> Verdict:
         """Good enough to diagnose on at vehicle time `t_s`, or why not with the figures."""
         tuning = self.tuning
-        figures: dict = {}
+        streams: dict[str, StreamQuality] = {}
         worst = ""
         for name in self._streams:
-            quality = self.stream(name, t_s)
-            figures[name] = {
-                "loss": round(quality.loss, 3),
-                "longest_gap_s": round(quality.longest_gap_s, 3),
-                "rate_hz": None
-                if quality.nominal_interval_s is None
-                else round(1.0 / quality.nominal_interval_s, 1),
-            }
+            quality = streams[name] = self.stream(name, t_s)
             if not worst and quality.nominal_interval_s is not None:
                 if quality.silence_s > self.max_gap_s(quality):
                     worst = f"{name} stream has a gap of {quality.silence_s:.2f} s"
@@ -238,19 +253,19 @@ class TelemetryQuality:
                 ):
                     worst = f"{name} stream loses {quality.loss:.0%} of its samples"
         depth = self.reorder_depth_s()
-        figures["reorder_depth_s"] = round(depth, 3)
         if not worst and depth > tuning.max_reorder_s:
             worst = f"samples arrive up to {depth:.2f} s out of order"
-        return Verdict(not worst, worst, figures)
+        return Verdict(not worst, worst, streams, depth)
 
     def degraded(self, verdict: Verdict) -> bool:
         """Usable but degraded, as over a radio: the input stream loses samples or any
-        arrive out of order (a direct link or a log of one does neither)."""
-        figures = verdict.figures
-        pwm = figures.get(INPUT_STREAM, {})
+        arrive out of order (a direct link or a log of one does neither). Judged on the
+        figures as reported (rounded), so that what the events say decides it."""
+        pwm = verdict.streams.get(INPUT_STREAM)
+        loss = 0.0 if pwm is None else round(pwm.loss, 3)
         return (
-            pwm.get("loss", 0.0) > self.tuning.degraded_loss
-            or figures.get("reorder_depth_s", 0.0) > self.tuning.degraded_reorder_s
+            loss > self.tuning.degraded_loss
+            or round(verdict.reorder_depth_s, 3) > self.tuning.degraded_reorder_s
         )
 
     def max_gap_s(self, quality: StreamQuality) -> float:

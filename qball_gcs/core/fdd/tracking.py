@@ -79,19 +79,24 @@ class TrackingCheck:
         while self._nis and self._nis[0][0] < t_s - self.tuning.window_s:
             del self._sorted[bisect_left(self._sorted, self._nis.popleft()[1])]
         # plain Python: this runs on every estimate, and numpy's per-call cost is most of it
-        rates = [abs(float(v)) for v in body_rates_rad_s]
-        rate = max(rates) if all(map(math.isfinite, rates)) else math.inf  # max skips a nan
+        p, q, r = (float(v) for v in body_rates_rad_s)
+        finite = math.isfinite(p) and math.isfinite(q) and math.isfinite(r)
+        rate = max(abs(p), abs(q), abs(r)) if finite else math.inf  # max would skip a nan
         full = self.judged
         median = _median(self._sorted) if full else math.nan
+        turning = rate > self.tuning.max_body_rate_rad_s
+        missing = full and median > self.tuning.max_median_nis_per_dim
+        if not (turning or missing):
+            return TrackingVerdict(True, median, rate, "tracking")
         reasons = []
-        if rate > self.tuning.max_body_rate_rad_s:
+        if turning:
             reasons.append(f"the estimate turns at {rate:.0f} rad/s, which no vehicle does")
-        if full and median > self.tuning.max_median_nis_per_dim:
+        if missing:
             reasons.append(
                 f"its predictions have missed the measurements by {median:.1f} times the "
                 f"expected scatter (median NIS per value) for {self.tuning.window_s:g} s"
             )
-        return TrackingVerdict(not reasons, median, rate, "; ".join(reasons) or "tracking")
+        return TrackingVerdict(False, median, rate, "; ".join(reasons))
 
 
 def _median(ordered: list[float]) -> float:
