@@ -336,10 +336,10 @@ class FaultPipeline:
     def _note_input_step(self, t_s: float, pwm: tuple) -> None:
         """A step in the input too large for its samples to say what the rotors did between
         them: the monitor waits `input_step_settle_s` before judging estimates again."""
-        if self._pwm_in is None:
+        if self._pwm_in is None or not self._degraded:  # a clean link: every step is seen
             return
         step = max(abs(a - b) for a, b in zip(pwm, self._pwm_in[1], strict=True))
-        if self._degraded and step > self.settings.input_step_fraction * self._hover_pwm:
+        if step > self.settings.input_step_fraction * self._hover_pwm:
             self._quiet_until_s = t_s + self.settings.input_step_settle_s
 
     def _input_stale(self, t_s: float) -> bool:
