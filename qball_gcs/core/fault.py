@@ -119,7 +119,7 @@ class FaultMonitor:
         dt = 0.0 if self._t_s is None else min(t_s - self._t_s, self.tuning.max_dt_s)
         self._t_s = t_s
         # plain floats: on four values, numpy's per-call cost is most of the monitor's
-        loss = [float(v) for v in loss]
+        loss = loss.tolist() if isinstance(loss, np.ndarray) else [float(v) for v in loss]
         drift, threshold = self.tuning.drift, self.tuning.threshold_s
         self._cusum = [_not_below_zero(s + (e - drift) * dt)
                        for s, e in zip(self._cusum, _excess(loss), strict=True)]  # fmt: skip

@@ -447,6 +447,8 @@ class FaultPipeline:
         """Feed the model-fit check; True once the model has been found to fit this vehicle."""
         if self.settings.model_fit.window_s <= 0.0:
             return True
+        if self._fit.verdict is not None and self._fit.verdict.fits:
+            return True  # judged once per session: it fits (the check's verdict stays)
         pwm, imu = self._latest.get("pwm"), self._latest.get("imu")
         mean_pwm = 0.0 if pwm is None else sum(pwm[1]) / 4.0
         # the thrust the vehicle makes now, from the IMU (body z specific force over g)
