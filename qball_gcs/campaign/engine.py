@@ -48,6 +48,12 @@ class RunStats:
     failed: int  # flights of this run that raised or killed their workers
     wall_s: float
     workers: int
+    flown_flight_s: float = 0.0  # vehicle time of the flights of this run that flew
+
+    @property
+    def flight_h_per_wall_h(self) -> float | None:
+        """Simulated flight time per wall time of this run (start-up included), if it flew."""
+        return self.flown_flight_s / self.wall_s if self.flown_flight_s and self.wall_s else None
 
 
 @contextlib.contextmanager
@@ -117,7 +123,7 @@ def run_campaign(
     running = as_completed()
     window = max(1, workers) * _TASKS_PER_WORKER
     top_up(window)
-    failed = 0
+    failed, flown_flight_s = 0, 0.0
     for count, future in enumerate(running, start=1):
         seed = seeds_of.pop(future)
         try:
@@ -131,8 +137,10 @@ def run_campaign(
         top_up(window)
         table.append(row)
         failed += 0 if row.get("ok") else 1
+        flown_flight_s += row.get("flight_s") or 0.0
         if progress is not None:
             progress.update(bool(row.get("ok")))
     if progress is not None:
         progress.close()
-    return RunStats(len(todo), len(seeds) - len(todo), failed, time.monotonic() - started, workers)
+    wall_s = time.monotonic() - started
+    return RunStats(len(todo), len(seeds) - len(todo), failed, wall_s, workers, flown_flight_s)

@@ -78,16 +78,26 @@ def run(args) -> int:
         stats = engine.run_campaign(spec, base, seeds, table, client, progress=progress)
     summary = report(out_dir, spec, seeds, table)
     if args.json:
+        rate = stats.flight_h_per_wall_h
         print(json.dumps({**summary, "flown_now": stats.flown, "skipped": stats.skipped,
                           "workers": stats.workers, "wall_s": round(stats.wall_s, 2),
+                          "flight_h_per_wall_h": None if rate is None else round(rate, 1),
                           "out": str(out_dir)}))  # fmt: skip
     else:
         print(f"campaign {spec.name}: {stats.flown} flown, {stats.skipped} already in {out_dir}, "
-              f"{stats.failed} failed, on {stats.workers} workers in {stats.wall_s:.1f} s")
+              f"{stats.failed} failed, on {stats.workers} workers in {stats.wall_s:.1f} s"
+              f"{_throughput(stats)}")
         for key, value in summary.items():
             print(f"  {key:24s} {value}")
         print(f"  report                   {out_dir / 'report.md'}")
     return EXIT_OK
+
+
+def _throughput(stats) -> str:
+    """How fast this run flew: simulated flight hours per wall hour, start-up included."""
+    rate = stats.flight_h_per_wall_h
+    hours = stats.flown_flight_s / 3600.0
+    return "" if rate is None else f" ({hours:.2f} flight h: {rate:.0f} flight h per wall h)"
 
 
 def report(out_dir: Path, spec, seeds: list[int], table) -> dict:

@@ -56,6 +56,8 @@ def test_resume_skips_the_seeds_in_the_table(tmp_path, capsys):
     first = _campaign([str(spec_path), "--workers", "1", "--flights", "2", "--out", str(out)],
                       capsys)  # fmt: skip
     assert first["flown_now"] == 2 and first["skipped"] == 0
+    flown_s = sum(row["flight_s"] for row in ResultTable(out).rows())
+    assert first["flight_h_per_wall_h"] == pytest.approx(flown_s / first["wall_s"], rel=0.01)
     table = out / "flights.jsonl"
     kept = table.read_text().splitlines()
     torn = json.dumps(json.loads(kept[1]))[:40]  # seed 11's line, cut as by a kill mid-write
@@ -67,6 +69,7 @@ def test_resume_skips_the_seeds_in_the_table(tmp_path, capsys):
     assert _comparable(json.loads(kept[1])) == _comparable(rows_by_seed(rows)[11])
     done = _campaign([str(spec_path), "--workers", "1", "--out", str(out)], capsys)
     assert done["flown_now"] == 0 and done["skipped"] == 4 and done["flights"] == 4
+    assert done["flight_h_per_wall_h"] is None  # nothing flew: no rate
     other = write_spec(tmp_path, spec_path.read_text().replace("seed = 10", "seed = 20"), "b.toml")
     assert main(["campaign", str(other), "--workers", "1", "--out", str(out)]) == 2
     assert "another spec" in capsys.readouterr().err
