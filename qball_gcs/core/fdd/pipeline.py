@@ -253,6 +253,7 @@ class FaultPipeline:
         self._own_last: dict[str, float] = {}
         self._start_s: float | None = None
         self._streams = {name: _Stream() for name in self.ukf_tuning.required_streams}
+        self._streams_due_s = -math.inf  # before this vehicle time no stream times out
         self._latest: dict[str, tuple[float, tuple]] = {}
         self._last_used: dict[str, float] = {}
         self._estimator: RotorLossEstimator | None = None
@@ -525,13 +526,18 @@ class FaultPipeline:
         stream.last_s = t_s
         if stream.missing and t_s - stream.run_since_s >= self.settings.restored_after_s:
             stream.missing = False
+            self._streams_due_s = -math.inf  # its timeout is watched again
 
     def _check_streams(self, t_s: float, events: list) -> None:
         """Mark streams silent past their timeout; report each once until FDD runs again."""
+        if t_s < self._streams_due_s:
+            return  # no stream can have timed out yet (samples come in time order)
+        due_s = math.inf
         for kind, stream in self._streams.items():
             if stream.missing:
                 continue
             since = self._start_s if stream.last_s is None else stream.last_s
+            due_s = min(due_s, since + self._timeouts[kind])
             if t_s - since > self._timeouts[kind]:
                 stream.missing = True
                 if self._estimator is not None:
@@ -544,6 +550,9 @@ class FaultPipeline:
                     if stream.late_s is not None:
                         event["late_s"] = round(stream.late_s, 3)
                     events.append(event)
+        # The earliest a watched stream can time out: its last sample only moves later. A
+        # microsecond early, so that rounding (t - since > timeout) never slips past it.
+        self._streams_due_s = due_s - 1e-6
 
     def _airborne_gate(self, t_s: float, events: list) -> None:
         pwm = self._latest.get("pwm")
