@@ -6,6 +6,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 from enum import StrEnum
+from typing import NamedTuple
 
 from qball_gcs.core.reference import Trajectory
 from qball_gcs.io.modes import VehicleMode
@@ -22,10 +23,12 @@ class Outcome(StrEnum):
     OVERRIDDEN = "overridden"  # a pilot or the vehicle's failsafe took it out of OFFBOARD
 
 
-@dataclass(frozen=True)
-class Tick:
+class Tick(NamedTuple):
     """The vehicle now. t_s is its clock (it stops with the link); wall_s is the executor's
-    monotonic clock, for waits that must end even when the vehicle is silent."""
+    monotonic clock, for waits that must end even when the vehicle is silent. A NamedTuple,
+    immutable as the other values here: one is made every executor poll (50 Hz, and a lockstep
+    campaign flight makes tens of thousands), and a frozen dataclass of twelve fields costs
+    several times more to make."""
 
     t_s: float
     wall_s: float

@@ -114,6 +114,13 @@ class FlightMachine:
         self._home_updates_at_arm = 0
         self._settle_until_s: float | None = None
         self._reengage_until_s = -math.inf
+        self._handlers = {  # on_tick's, per phase (built once: on_tick runs at every poll)
+            Phase.SPOOL: self._spool,
+            Phase.ARMING: self._arming,
+            Phase.CLIMB: self._climb,
+            Phase.LINK_LOST: self._link_lost,
+            Phase.LANDING: self._landing,
+        }
 
     # --- planning ---------------------------------------------------------------------------
 
@@ -184,14 +191,7 @@ class FlightMachine:
     def on_tick(self, tick: Tick) -> list[Action]:
         if self.finished:
             return []
-        handler = {
-            Phase.SPOOL: self._spool,
-            Phase.ARMING: self._arming,
-            Phase.CLIMB: self._climb,
-            Phase.LINK_LOST: self._link_lost,
-            Phase.LANDING: self._landing,
-        }.get(self.phase, self._waiting)
-        return handler(tick)
+        return self._handlers.get(self.phase, self._waiting)(tick)
 
     # --- phases -----------------------------------------------------------------------------
 
