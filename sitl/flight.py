@@ -163,10 +163,9 @@ class _LockstepVehicle:
         self._next_s["setpoint"] = t_s + 1.0 / self.rate_hz
         if self.mode is not VehicleMode.OFFBOARD or not self.sim.armed:
             return  # PX4 ignores setpoints outside OFFBOARD
-        sample = self.trajectory.at(t_s - self.t0_s)
-        x, y, z, psi = sample.position
-        vx, vy, vz, _ = sample.velocity
-        ax, ay, az, _ = sample.acceleration
+        (x, y, z, psi), (vx, vy, vz, _), (ax, ay, az, _) = self.trajectory.kinematics(
+            t_s - self.t0_s
+        )
         setpoint = ((x, -y, -z), (vx, -vy, -vz), (ax, -ay, -az), -psi)
         if self.up is None:
             self.sim.command_position(*setpoint)

@@ -24,6 +24,7 @@ C_EXACT = 5.83392170191739  # the root of (1 + c) e^(-c) = 0.02
 
 AXES = ("x", "y", "z", "yaw")
 N_DERIVATIVES = 5  # orders 0..4: position, velocity, acceleration, jerk, snap
+Axes4 = tuple[float, float, float, float]  # one value per axis, in AXES order
 
 
 def exp_linear_coefficients(distance, start_rate, omega_rad_s, order):
@@ -83,6 +84,18 @@ class AxisReference:
             self.target - decay * ((1.0 + tau) * self.distance - self.start_rate * t_s),
             decay * (p1 + q1 * tau), decay * (p2 + q2 * tau), decay * (p3 + q3 * tau),
             decay * (p4 + q4 * tau),
+        )  # fmt: skip
+
+    def kinematics(self, t_s: float) -> tuple[float, float, float]:
+        """(F, F', F''): the first three of `derivatives`, by the same operations (a streamed
+        setpoint needs no more)."""
+        t_s = max(t_s, 0.0)
+        tau = self.omega_rad_s * t_s
+        decay = math.exp(-tau)
+        (p1, q1), (p2, q2), _, _ = self._coefficients
+        return (
+            self.target - decay * ((1.0 + tau) * self.distance - self.start_rate * t_s),
+            decay * (p1 + q1 * tau), decay * (p2 + q2 * tau),
         )  # fmt: skip
 
 
@@ -150,3 +163,15 @@ class Trajectory:
         """The reference and its derivatives at t_s seconds after the trajectory's start."""
         by_order = zip(*[axis.derivatives(t_s) for axis in self.axes], strict=True)
         return TrajectorySample(t_s, *by_order)  # type: ignore[arg-type]
+
+    def kinematics(self, t_s: float) -> tuple[Axes4, Axes4, Axes4]:
+        """(position, velocity, acceleration) at t_s, each (x, y, z, yaw): those of `at`, the
+        same numbers, without the jerk, the snap and the sample (a setpoint streamer's need)."""
+        ax, ay, az, ayaw = self.axes
+        x, y, z, yaw = (
+            ax.kinematics(t_s),
+            ay.kinematics(t_s),
+            az.kinematics(t_s),
+            ayaw.kinematics(t_s),
+        )
+        return (x[0], y[0], z[0], yaw[0]), (x[1], y[1], z[1], yaw[1]), (x[2], y[2], z[2], yaw[2])

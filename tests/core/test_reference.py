@@ -119,3 +119,19 @@ def test_a_copied_or_unpickled_reference_has_its_own_coefficients():
         moved != ref
         and repr(moved) == "AxisReference(target=-2.0, start=0.0, start_rate=0.3, omega_rad_s=2.0)"
     )
+
+
+poses = st.tuples(finite, finite, finite, finite)
+
+
+@settings(max_examples=200, deadline=None)
+@given(
+    start=poses, target=poses, rate=poses, settling_s=st.floats(0.5, 20.0), t=st.floats(-1.0, 30.0)
+)
+def test_kinematics_are_the_samples_first_three_to_the_bit(start, target, rate, settling_s, t):
+    """What the setpoint streamer reads instead of the whole sample: the same floats (repr
+    tells -0.0 from 0.0)."""
+    trajectory = Trajectory.between(start, target, settling_s, start_rate=rate)
+    sample = trajectory.at(t)
+    expected = (sample.position, sample.velocity, sample.acceleration)
+    assert repr(trajectory.kinematics(t)) == repr(expected)
