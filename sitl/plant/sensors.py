@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 
@@ -47,9 +48,10 @@ Vec3 = tuple[float, float, float]
 Vec4 = tuple[float, float, float, float]
 
 
-@dataclass(frozen=True)
-class SensorReadings:
-    """One set of readings at simulated time t_s. NED world, FRD body, radians, Qball PWM."""
+class SensorReadings(NamedTuple):
+    """One set of readings at simulated time t_s. NED world, FRD body, radians, Qball PWM.
+    Immutable; a NamedTuple rather than a frozen dataclass as it is made 50 times a second of
+    every lockstep flight, several times cheaper."""
 
     t_s: float
     position_ned_m: Vec3

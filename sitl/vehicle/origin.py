@@ -9,8 +9,6 @@ local position. Only positions cross the boundary: velocities and attitudes are 
 
 from __future__ import annotations
 
-import dataclasses
-
 
 class ShiftedOrigin:
     """The Simulation, seen from a local frame in which the plant's origin is at home_ned_m."""
@@ -27,7 +25,7 @@ class ShiftedOrigin:
         shifted = tuple(
             float(p) + o for p, o in zip(readings.position_ned_m, self.home_ned_m, strict=True)
         )
-        return dataclasses.replace(readings, position_ned_m=shifted)
+        return readings._replace(position_ned_m=shifted)
 
     def command_position(self, position_ned_m, *args, **kwargs):
         plant = tuple(p - o for p, o in zip(position_ned_m, self.home_ned_m, strict=True))
