@@ -417,13 +417,8 @@ class RotorLossEstimator:
         return self._t_s
 
     def estimate(self) -> Estimate:
-        x, p = self._ukf.x, self._ukf.P
-        return Estimate(
-            t_s=self._t_s,
-            state=x[:ILOSS].copy(),
-            loss=x[ILOSS:].copy(),
-            loss_sigma=_loss_sigma(p),
-        )
+        x = self._ukf.x.copy()  # one copy, viewed in two parts (the filter moves on in place)
+        return Estimate(self._t_s, x[:ILOSS], x[ILOSS:], _loss_sigma(self._ukf.P))
 
     @property
     def covariance(self) -> np.ndarray:

@@ -6,6 +6,7 @@ Kept apart from the filter so configuration code can validate tuning without imp
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, field_validator
@@ -86,9 +87,10 @@ class UkfTuning(BaseModel):
         return np.concatenate([np.full(n, s) for s, n in groups])
 
 
-@dataclass(frozen=True)
-class Estimate:
-    """Filter output at vehicle time `t_s`: model state (16,), losses w1..w4 and their sigmas."""
+class Estimate(NamedTuple):
+    """Filter output at vehicle time `t_s`: model state (16,), losses w1..w4 and their sigmas.
+    Immutable (its arrays are the filter's copies, to be read); a NamedTuple as the fault
+    pipeline makes one per filter update, several times cheaper than a frozen dataclass."""
 
     t_s: float
     state: np.ndarray
