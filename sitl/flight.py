@@ -163,14 +163,12 @@ class _LockstepVehicle:
         self._next_s["setpoint"] = t_s + 1.0 / self.rate_hz
         if self.mode is not VehicleMode.OFFBOARD or not self.sim.armed:
             return  # PX4 ignores setpoints outside OFFBOARD
-        (x, y, z, psi), (vx, vy, vz, _), (ax, ay, az, _) = self.trajectory.kinematics(
-            t_s - self.t0_s
-        )
-        setpoint = ((x, -y, -z), (vx, -vy, -vz), (ax, -ay, -az), -psi)
+        position, velocity, accel = self.trajectory.kinematics(t_s - self.t0_s)
         if self.up is None:
-            self.sim.command_position(*setpoint)
-        else:
-            self.up.send(t_s, setpoint)
+            self.sim.command_paper(position, velocity, accel)  # command_position's, unflipped
+            return
+        (x, y, z, psi), (vx, vy, vz, _), (ax, ay, az, _) = position, velocity, accel
+        self.up.send(t_s, ((x, -y, -z), (vx, -vy, -vz), (ax, -ay, -az), -psi))  # NED, as sent
 
     def receive_setpoints(self) -> None:
         """Setpoints the uplink delivers now (the vehicle follows them only in OFFBOARD)."""

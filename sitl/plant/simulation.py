@@ -275,18 +275,33 @@ class Simulation:
         yaw_rad: float | None = None,
     ) -> None:
         """Track a position with optional velocity and acceleration feed-forward (NED, yaw NED)."""
-        sp = self._sp
         psi = self._yaw_or_current(yaw_rad)
         pos = frames.paper_from_ned(*_vec3(position_ned_m, "position"))
         vel = (0.0, 0.0, 0.0) if velocity_ned_m_s is None else _vec3(velocity_ned_m_s, "velocity")
         acc = (0.0, 0.0, 0.0) if accel_ned_m_s2 is None else _vec3(accel_ned_m_s2, "accel")
-        # position, velocity and acceleration lie next to each other: one numpy call
-        sp[law.SP_X : law.SP_AZ + 1] = (*pos, *frames.paper_from_ned(*vel),
-                                        *frames.paper_from_ned(*acc))  # fmt: skip
-        sp[law.SP_PSI] = psi
-        sp[law.SP_INTEGRATE] = 0.0
+        reference = (*pos, *frames.paper_from_ned(*vel), *frames.paper_from_ned(*acc), psi)
         # Only a bare position is smoothed; a setpoint with velocity is a trajectory already.
-        sp[law.SP_SMOOTH] = 1.0 if velocity_ned_m_s is None and accel_ned_m_s2 is None else 0.0
+        self._track(reference, smooth=velocity_ned_m_s is None and accel_ned_m_s2 is None)
+
+    def command_paper(
+        self, position: Sequence[float], velocity: Sequence[float], accel: Sequence[float]
+    ) -> None:
+        """command_position with all three given, in the paper frame, each (x, y, z, yaw) as a
+        Trajectory gives them (the yaw rate and acceleration are not used): the lockstep
+        flight's setpoint stream, without the NED round trip (sign flips both ways: the same
+        floats)."""
+        (x, y, z, psi), (vx, vy, vz, _), (ax, ay, az, _) = position, velocity, accel
+        reference = (x, y, z, vx, vy, vz, ax, ay, az, psi)
+        if not all(map(math.isfinite, reference[:9])):  # refused as command_position does
+            self.command_position((x, -y, -z), (vx, -vy, -vz), (ax, -ay, -az), -psi)
+        self._track(reference, smooth=False)
+
+    def _track(self, reference: tuple[float, ...], *, smooth: bool) -> None:
+        """Fly the position controller to x, y, z, vx, vy, vz, ax, ay, az, psi (paper frame)."""
+        sp = self._sp
+        sp[law.SP_X : law.SP_PSI + 1] = reference  # they lie next to each other: one numpy call
+        sp[law.SP_INTEGRATE] = 0.0
+        sp[law.SP_SMOOTH] = 1.0 if smooth else 0.0
         self._enter("position")
 
     def command_velocity(

@@ -281,3 +281,22 @@ def test_one_advance_of_several_durations_is_those_advances_one_by_one(qball):
         assert sims[0].t_s == sims[1].t_s and sims[0].armed == sims[1].armed
         assert sims[0].true_state.tobytes() == sims[1].true_state.tobytes()
     assert not sims[0].armed  # it landed and disarmed on the way
+
+
+def test_a_paper_frame_setpoint_flies_as_its_ned_command_position(qball):
+    """command_paper (the lockstep stream's) is command_position without the NED round trip:
+    the same flight, bit for bit, and the same refusal of a non-finite setpoint."""
+    position, velocity, accel = (
+        (0.4, -0.2, 0.5, 0.3),
+        (0.1, -0.05, 0.2, 0.0),
+        (-0.01, 0.3, 0.0, 0.0),
+    )
+    (x, y, z, psi), (vx, vy, vz, _), (ax, ay, az, _) = position, velocity, accel
+    ned, paper = _hovering(qball), _hovering(qball)
+    ned.command_position((x, -y, -z), (vx, -vy, -vz), (ax, -ay, -az), -psi)
+    paper.command_paper(position, velocity, accel)
+    ned.advance(2.0)
+    paper.advance(2.0)
+    assert ned.true_state.tobytes() == paper.true_state.tobytes()
+    with pytest.raises(ValueError, match="velocity must be three finite numbers"):
+        paper.command_paper(position, (0.0, math.nan, 0.0, 0.0), accel)
