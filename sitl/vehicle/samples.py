@@ -62,11 +62,12 @@ class DirectTelemetry:
         VehicleParams.pwm_to_us's, the same operations."""
         self._stamp(readings)
         zero_us, span_us, saturation = self._zero_us, self._span_us, self._saturation
-        if self._exponent == 1.0:
-            pulses_us = [zero_us + (v / saturation) * span_us for v in readings.motor_pwm_cmd]
+        if self._exponent == 1.0:  # the Qball's linear ESC: one pass
+            whole_us = [float(min(65535, max(0, round(zero_us + (v / saturation) * span_us))))
+                        for v in readings.motor_pwm_cmd]  # fmt: skip
         else:
             power = 1.0 / self._exponent
             pulses_us = [zero_us + max(0.0, v / saturation) ** power * span_us
                          for v in readings.motor_pwm_cmd]  # fmt: skip
-        whole_us = [float(min(65535, max(0, round(us)))) for us in pulses_us]
+            whole_us = [float(min(65535, max(0, round(us)))) for us in pulses_us]
         return MotorOutputSample(self._us_s, (*whole_us, *_UNUSED_OUTPUTS), 0)
