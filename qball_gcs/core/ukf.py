@@ -280,7 +280,9 @@ class RotorLossEstimator:
     def input_pwm(self, t_s: float, pwm) -> bool:
         """Commanded rotor PWM (4,), dimensionless, applied from `t_s` until the next sample."""
         t_s = float(t_s)
-        pwm = np.array(pwm, dtype=np.float64).reshape(4)
+        pwm = np.array(pwm, dtype=np.float64)
+        if pwm.shape != (4,):  # the usual 4-tuple needs no reshaped view (it costs a third more)
+            pwm = pwm.reshape(4)
         latest = self._pending[-1][0] if self._pending else self._t_s
         if not (self._finite(pwm, t_s) and self._admit("pwm", t_s, latest)):
             return False
