@@ -26,9 +26,9 @@ class Outcome(StrEnum):
 class Tick(NamedTuple):
     """The vehicle now. t_s is its clock (it stops with the link); wall_s is the executor's
     monotonic clock, for waits that must end even when the vehicle is silent. A NamedTuple,
-    immutable as the other values here: one is made every executor poll (50 Hz, and a lockstep
-    campaign flight makes tens of thousands), and a frozen dataclass of twelve fields costs
-    several times more to make."""
+    immutable as the other values here: one is made at every executor poll (50 per second of
+    vehicle time, also in a lockstep campaign flight), and a frozen dataclass of twelve fields
+    costs several times more to make."""
 
     t_s: float
     wall_s: float
