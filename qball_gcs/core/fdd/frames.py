@@ -84,10 +84,10 @@ class ModelFrameConverter:
                 return None
             us0, scale, out, sat = self._us0, self._us_scale, sample.pwm_us, self._sat
             if self._exponent == 1.0:
-                pwm = tuple((out[i] - us0) * scale for i in self._outputs)
+                pwm = tuple([(out[i] - us0) * scale for i in self._outputs])
             else:  # thrust ~ output^n: the model's command is thrust-proportional
                 n, per = self._exponent, scale / sat
-                pwm = tuple(max(0.0, (out[i] - us0) * per) ** n * sat for i in self._outputs)
+                pwm = tuple([max(0.0, (out[i] - us0) * per) ** n * sat for i in self._outputs])
             return sample.t_vehicle_s, "pwm", pwm
         if isinstance(sample, VehicleStatusSample):
             t_s = newest_s if sample.t_vehicle_s is None else sample.t_vehicle_s

@@ -132,6 +132,7 @@ class FaultPipeline:
         self._monitor_cls = monitor_cls  # called with the tuning; a campaign records through it
         self._converter = ModelFrameConverter(vehicle_params, self.settings)
         self._hover_pwm = vehicle_params.hover_pwm
+        self._in_order_window_s = self._window_for_depth(0.0)
         self._timeouts = {
             "pwm": self.ukf_tuning.pwm_timeout_s,
             "position": self.ukf_tuning.position_timeout_s,
@@ -695,9 +696,14 @@ class FaultPipeline:
     def _reorder_window_s(self) -> float:
         """Hold samples as long as they have been seen to arrive out of order (a radio's
         latency jitter), at least `reorder_window_s`, at most `max_reorder_window_s`."""
-        settings = self.settings
-        depth_s = 1.2 * self._quality.reorder_depth_s() + 0.01
-        return min(settings.max_reorder_window_s, max(settings.reorder_window_s, depth_s))
+        depth_s = self._quality.reorder_depth_s()
+        if depth_s == 0.0:  # in order (a direct link, a log of one): asked on every sample
+            return self._in_order_window_s
+        return self._window_for_depth(depth_s)
+
+    def _window_for_depth(self, depth_s: float) -> float:
+        settings, wanted_s = self.settings, 1.2 * depth_s + 0.01
+        return min(settings.max_reorder_window_s, max(settings.reorder_window_s, wanted_s))
 
     def _judge_quality(self, t_s: float, events: list) -> None:
         if "pwm" in self._streams:
