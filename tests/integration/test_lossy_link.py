@@ -11,6 +11,7 @@ from integration.lossy_relay import LossyRelay
 from integration.ports import free_udp_port
 from integration.sitl_runner import sitl_process
 from integration.test_connect_sitl import gcs_process
+from qball_gcs.core.fdd.settings import FddSettings
 from sitl.channel import ChannelSpec
 
 SPEEDUP = 2.5  # diagnosis follows up to 3x; the fault (31.5 s) must find it airborne
@@ -49,8 +50,19 @@ def test_a_healthy_flight_over_a_bad_radio_raises_no_alarm(tmp_path, seed):
 
 
 def test_a_fault_over_a_fair_radio_is_found(tmp_path):
+    """The fault strikes at 31.5 s of vehicle time. Arming and OFFBOARD are acknowledged
+    commands, retried over the radio: when they took so many tries that diagnosis had not yet
+    judged its model (the first `model_fit.window_s` of estimation, no alarm) as the fault
+    struck, the fault was not this test's to find; such a flight is flown again, once."""
     sitl = ["--config", "paper_fig1", "--fault", "2:0.4@31.5"]
-    code, stderr, gcs = _fly(tmp_path, FAIR_RADIO, 3, sitl, ["--mission", "fig2"])
+    judged_by_s = 31.5 - FddSettings().model_fit.window_s
+    for attempt in range(2):
+        code, stderr, gcs = _fly(tmp_path / f"flight{attempt}", FAIR_RADIO, 3 + 10 * attempt,
+                                 sitl, ["--mission", "fig2"])  # fmt: skip
+        started = gcs.named("fdd_started")
+        if started and started[0]["t_vehicle_s"] <= judged_by_s:
+            break
+    assert started and started[0]["t_vehicle_s"] <= judged_by_s, gcs.events
     detected = gcs.named("fault_detected")
     assert detected and detected[0]["rotor"] == 2, gcs.events
     assert 0.0 <= detected[0]["t_vehicle_s"] - 31.5 <= 1.0
