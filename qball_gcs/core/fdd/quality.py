@@ -108,13 +108,12 @@ class _StreamWindow:
     second on about a hundred stamps per stream; kept up to date on each arrival (a bisection),
     they need no pass over the window."""
 
-    __slots__ = ("stamps", "gaps", "sorted_gaps", "last_s", "duplicates", "late")
+    __slots__ = ("stamps", "gaps", "sorted_gaps", "duplicates", "late")
 
     def __init__(self):
         self.stamps: deque[float] = deque()
         self.gaps: deque[float] = deque()
         self.sorted_gaps: list[float] = []
-        self.last_s: float | None = None
         self.duplicates = 0
         self.late = 0
 
@@ -138,7 +137,6 @@ class _StreamWindow:
                 self._add_gap(index - 1, t_s - stamps[index - 1])
             self._add_gap(index, stamps[index] - t_s)
             stamps.insert(index, t_s)
-        self.last_s = stamps[-1]
         return True
 
     def trim(self, since_s: float) -> None:
