@@ -52,6 +52,14 @@ EXPECTED = {
         f"rflymad_TestCase_{n}_{999_999_999 + n}.ulg": ("quadrotor", "px4", ["vehicle_parameters"])
         for n in range(1, 8)
     },
+    **{
+        f"rflymad_hil_TestCase_{n}_{1_999_999_999 + n}.ulg": (
+            "quadrotor",
+            "px4",
+            ["vehicle_parameters"],
+        )
+        for n in range(1, 5)
+    },
 }
 DURATIONS_S = {
     "dronekit_flight.tlog": 1377,
@@ -60,6 +68,7 @@ DURATIONS_S = {
     "ardusub_small.tlog": 263,
     "rflymad_TestCase_1_1000000000.ulg": 36,
     **{f"rflymad_TestCase_{n}_{999_999_999 + n}.ulg": 37 for n in range(2, 8)},
+    **{f"rflymad_hil_TestCase_{n}_{1_999_999_999 + n}.ulg": 22.5 for n in range(1, 5)},
 }
 
 
