@@ -1,4 +1,4 @@
-"""The public Python API: the names the README promises, and its example, run as written."""
+"""The public Python API: the names docs/python-api.md promises, and its example, run as written."""
 
 from __future__ import annotations
 
@@ -11,10 +11,9 @@ from conftest import ROOT
 import qball_gcs
 
 
-def readme_example() -> str:
-    text = (ROOT / "README.md").read_text()
-    section = text.split("## Use it from Python", 1)[1]
-    return re.search(r"```python\n(.*?)```", section, re.S).group(1)
+def documented_example() -> str:
+    text = (ROOT / "docs" / "python-api.md").read_text()
+    return re.search(r"```python\n(.*?)```", text, re.S).group(1)
 
 
 def test_every_exported_name_resolves():
@@ -25,8 +24,8 @@ def test_every_exported_name_resolves():
             "FaultIdentified"} <= set(qball_gcs.__all__)  # fmt: skip
 
 
-def test_readme_example_runs_as_written(tmp_path, synthetic_flight):
-    code = readme_example().replace('"flight.tlog"', repr(str(synthetic_flight.path)))
+def test_documented_example_runs_as_written(tmp_path, synthetic_flight):
+    code = documented_example().replace('"flight.tlog"', repr(str(synthetic_flight.path)))
     script = tmp_path / "example.py"
     script.write_text(code)
     result = subprocess.run(
