@@ -1,4 +1,10 @@
-"""Shared fixtures: vehicle presets and the location of the shared flight logs."""
+"""Shared fixtures: vehicle presets and the location of the shared flight logs.
+
+`../shared` (beside the checkout) holds the reference flight logs and the PX4 and ArduCopter SITL
+builds. A clone without it must still pass: every test that reads it is marked `shared` and gets
+its paths from `shared_file` / `shared_log`, which skip the test with the reason when the file is
+not there (tests/test_suite_without_shared.py runs them from a copy of the tree to check).
+"""
 
 from pathlib import Path
 
@@ -10,6 +16,25 @@ ROOT = Path(__file__).resolve().parent.parent
 SHARED = ROOT.parent / "shared"
 SHARED_LOGS = SHARED / "data" / "logs"
 BUNDLED = ROOT / "qball_gcs" / "config"  # the presets and missions shipped as package data
+
+
+def shared_file(*parts: str) -> Path:
+    """A file or folder under ../shared, or skip the calling test: it is not beside the tree."""
+    path = SHARED.joinpath(*parts)
+    if not path.exists():
+        pytest.skip(f"needs ../shared/{'/'.join(parts)}, which is not beside this checkout")
+    return path
+
+
+def shared_log(name: str) -> Path:
+    """A reference flight log from ../shared/data/logs, or skip the calling test."""
+    return shared_file("data", "logs", name)
+
+
+def pytest_runtest_setup(item):
+    """A test marked `shared` is skipped, with the reason, in a checkout without ../shared."""
+    if item.get_closest_marker("shared") is not None and not SHARED.is_dir():
+        pytest.skip("needs ../shared (reference logs, SITL builds): not beside this checkout")
 
 
 @pytest.fixture(scope="session")

@@ -69,7 +69,7 @@ def test_the_printed_report_says_ratios_only_without_a_mass(sim_tlog, capsys):
     assert "only ratios are identified" in text and "+-" in text and "residual" in text
 
 
-@pytest.mark.skipif(not RFLYMAD_1.exists(), reason=f"shared logs not in {SHARED_LOGS}")
+@pytest.mark.shared
 def test_rflymad_finds_its_window_and_matches_the_bundled_preset(tmp_path, capsys):
     out = tmp_path / "x450.toml"
     code, text, _ = _identify(capsys, RFLYMAD_1, "--out", out, "--json")
@@ -83,10 +83,23 @@ def test_rflymad_finds_its_window_and_matches_the_bundled_preset(tmp_path, capsy
     assert load_vehicle_config(out) == bundled
 
 
+def _refused(args, capsys) -> str:
+    with pytest.raises(SystemExit) as exc:  # argparse errors exit
+        raise SystemExit(main(["identify", *args]))
+    assert exc.value.code == 2
+    err = capsys.readouterr().err
+    assert "Traceback" not in err and err.count("\n") == 1
+    return err
+
+
+def test_a_missing_log_is_one_line_and_exit_2(capsys):
+    assert "flight.ulg" in _refused(["/nonexistent/flight.ulg"], capsys)
+
+
+@pytest.mark.shared
 @pytest.mark.parametrize(
     "args, message",
     [
-        (["/nonexistent/flight.ulg"], "flight.ulg"),
         ([str(SHARED_LOGS / "dronekit_flight.tlog")], "IMU at"),
         ([str(RFLYMAD_1), "--window", "20:22"], "output samples in the window"),
         ([str(RFLYMAD_1), "--window", "22:20"], "ends before it starts"),
@@ -94,10 +107,4 @@ def test_rflymad_finds_its_window_and_matches_the_bundled_preset(tmp_path, capsy
     ],
 )
 def test_mistakes_are_one_line_and_exit_2(args, message, capsys):
-    if not SHARED_LOGS.exists() and "shared" in " ".join(args):
-        pytest.skip("shared logs absent")
-    with pytest.raises(SystemExit) as exc:  # argparse errors exit
-        raise SystemExit(main(["identify", *args]))
-    assert exc.value.code == 2
-    err = capsys.readouterr().err
-    assert message in err and "Traceback" not in err and err.count("\n") == 1
+    assert message in _refused(args, capsys)

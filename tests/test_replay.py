@@ -83,7 +83,8 @@ def run_cli(*args, timeout=120):
     )
 
 
-@pytest.mark.skipif(not LOGS, reason=f"shared logs not found at {SHARED_LOGS}")
+@pytest.mark.shared
+@pytest.mark.skipif(not LOGS, reason=f"needs the shared logs, not found at {SHARED_LOGS}")
 @pytest.mark.parametrize("path", LOGS, ids=lambda p: p.name)
 def test_every_shared_log_summarises(path, capsys):
     assert main(["replay", str(path), "--json"]) == 0

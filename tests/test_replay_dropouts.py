@@ -16,7 +16,10 @@ from conftest import SHARED_LOGS
 from qball_gcs.cli.main import main
 
 LOG = SHARED_LOGS / "dronekit_flight.tlog"
-pytestmark = pytest.mark.skipif(not LOG.exists(), reason=f"shared log {LOG.name} not found")
+pytestmark = [
+    pytest.mark.shared,
+    pytest.mark.skipif(not LOG.exists(), reason=f"shared log {LOG.name} not found"),
+]
 
 
 def _replay(config: str) -> list[dict]:

@@ -5,7 +5,7 @@ import csv
 import json
 
 import pytest
-from conftest import SHARED_LOGS
+from conftest import SHARED_LOGS, shared_log
 
 from qball_gcs.cli.main import main
 from qball_gcs.core.fdd.pipeline import FaultPipeline
@@ -118,6 +118,8 @@ def test_plot_and_csv_carry_the_estimates(flight, tmp_path, capsys):
 LOGS = sorted(p for p in SHARED_LOGS.glob("*") if p.suffix in (".tlog", ".ulg"))
 
 
+@pytest.mark.shared
+@pytest.mark.skipif(not LOGS, reason=f"needs the shared logs, not found at {SHARED_LOGS}")
 @pytest.mark.parametrize("preset", ["generic_quad", "qball_x4"])
 @pytest.mark.parametrize("path", LOGS, ids=lambda p: p.name)
 def test_shared_logs_go_through_fdd_without_a_crash(path, preset, capsys):
@@ -128,9 +130,10 @@ def test_shared_logs_go_through_fdd_without_a_crash(path, preset, capsys):
 
 
 def _replay_generic(capsys, name):
-    return replay_json(capsys, SHARED_LOGS / name, "--config", "generic_quad")
+    return replay_json(capsys, shared_log(name), "--config", "generic_quad")
 
 
+@pytest.mark.shared
 def test_logs_without_local_position_cannot_run_fdd(capsys):
     """magfit_test and gridlines_kresge_01 (ArduCopter) have no LOCAL_POSITION_NED."""
     for name in ("magfit_test.tlog", "gridlines_kresge_01.tlog"):
@@ -145,6 +148,7 @@ def test_logs_without_local_position_cannot_run_fdd(capsys):
         assert not of(summary["events"], "fault_detected")
 
 
+@pytest.mark.shared
 def test_a_submarine_is_not_diagnosed_as_a_quadrotor(capsys):
     summary = _replay_generic(capsys, "ardusub_small.tlog")
     assert [e["vehicle_type"] for e in of(summary["events"], "fdd_not_applicable")] == ["submarine"]
@@ -160,6 +164,7 @@ def _misfit(events):
     return said
 
 
+@pytest.mark.shared
 def test_fault_free_arducopter_flight_with_guessed_parameters_is_not_diagnosed(capsys):
     """dronekit_flight: a real ArduCopter quad over a 3DR radio, no fault. With parameters that
     are not this vehicle's (it hovers on 1.23 times the preset's hover output, and the
@@ -172,6 +177,7 @@ def test_fault_free_arducopter_flight_with_guessed_parameters_is_not_diagnosed(c
     assert summary["fdd"]["time_running_s"] == pytest.approx(2.0, abs=0.3)
 
 
+@pytest.mark.shared
 def test_rflymad_with_the_generic_preset_is_not_diagnosed(capsys):
     """RflyMAD TestCase_1 (PX4 SITL quad X; PX4 logs actuator_outputs in microseconds, 900
     disarmed, 1000..2000 armed, at 10 Hz). This vehicle hovers at about 1269 us (throttle

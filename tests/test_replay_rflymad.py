@@ -28,7 +28,10 @@ FLIGHTS = sorted(SHARED_LOGS.glob("rflymad_TestCase_*.ulg"))
 # Later the vehicle is upside down, its gyro clips at 4.36 rad/s and the estimate swings.
 W_HAT = {1: 0.858, 2: 0.905, 3: 0.872, 4: 0.872, 5: 0.838, 6: 0.857, 7: 0.805}
 
-pytestmark = pytest.mark.skipif(not FLIGHTS, reason=f"shared RflyMAD logs not in {SHARED_LOGS}")
+pytestmark = [
+    pytest.mark.shared,
+    pytest.mark.skipif(not FLIGHTS, reason=f"shared RflyMAD logs not in {SHARED_LOGS}"),
+]
 
 
 def _label(path):

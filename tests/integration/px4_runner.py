@@ -2,16 +2,19 @@
 
 `../shared/px4-sitl/run.sh N` binds loopback only; instance N listens on 14580+N (offboard /
 API link, sending to 14540+N) and 18570+N (GCS link, sending to PX4_GCS_PORT). An instance is
-picked whose ports are all free, so a stray PX4 or another test cannot answer in its place.
+picked whose ports are all free, so a stray PX4 or another test cannot answer in its place, and
+that no other test process holds (a lock file per instance: tests run in parallel workers).
 """
 
 from __future__ import annotations
 
+import fcntl
 import functools
 import os
 import signal
 import socket
 import subprocess
+import tempfile
 import threading
 import time
 from contextlib import contextmanager, suppress
@@ -41,10 +44,19 @@ def _free(port: int) -> bool:
     return True
 
 
-def _pick_instance() -> int:
+def _pick_instance():
+    """(instance, its lock file held open): the first whose lock no other test process holds
+    and whose ports are free. The lock is released when the file is closed."""
     for n in _INSTANCES:
+        lock = open(Path(tempfile.gettempdir()) / f"qball-gcs-tests-px4-{n}.lock", "w")  # noqa: SIM115
+        try:
+            fcntl.flock(lock, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError:
+            lock.close()
+            continue
         if all(_free(p) for p in (14540 + n, 14580 + n, 18570 + n)):
-            return n
+            return n, lock
+        lock.close()
     pytest.skip("every PX4 SITL instance's ports are taken")
 
 
@@ -89,7 +101,12 @@ def running_px4(
     params: dict[str, float] | None = None,
 ):  # fmt: skip
     require_px4()
-    instance = _pick_instance()
+    instance, lock = _pick_instance()
+    with lock:
+        yield from _started_px4(tmp_path, instance, speed, fast_align, gcs_port, params)
+
+
+def _started_px4(tmp_path, instance, speed, fast_align, gcs_port, params):
     gcs_port = gcs_port or free_udp_port()
     env = {
         **os.environ,

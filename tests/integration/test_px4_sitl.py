@@ -25,6 +25,8 @@ import pytest
 from integration.px4_runner import UdpRelay, running_px4, second_flight_on_failure
 from integration.test_connect_sitl import gcs_process, read_tlog
 
+pytestmark = [pytest.mark.shared, pytest.mark.autopilot]
+
 COLD_SPEED = 3.0  # PX4_SIM_SPEED_FACTOR for the cold start (35 s of estimator settling)
 FIG1A_SETTLING_S = 5.46
 # PX4 SIH's simulated IMU is ten times noisier in flight than EKF2 assumes (see the README):

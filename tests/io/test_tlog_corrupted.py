@@ -13,7 +13,7 @@ from qball_gcs.io.logs.tlog import read_tlog
 REAL_LOG = SHARED_LOGS / "gridlines_kresge_01.tlog"
 
 
-@pytest.fixture(params=["synthetic", "real"])
+@pytest.fixture(params=["synthetic", pytest.param("real", marks=pytest.mark.shared)])
 def base(request, synthetic_flight):
     """(bytes, its clean reading, list of (record_start, record_end)) of a clean log."""
     path = synthetic_flight.path

@@ -15,7 +15,10 @@ from qball_gcs.io.logs.mavframes import crc_extra_table, scan_frames_reference
 from qball_gcs.io.logs.tlog import read_tlog
 
 TLOGS = sorted(SHARED_LOGS.glob("*.tlog")) if SHARED_LOGS.is_dir() else []
-pytestmark = pytest.mark.skipif(not TLOGS, reason=f"shared logs not found at {SHARED_LOGS}")
+pytestmark = [
+    pytest.mark.shared,
+    pytest.mark.skipif(not TLOGS, reason=f"shared logs not found at {SHARED_LOGS}"),
+]
 
 
 def pymavlink_messages(path):

@@ -23,7 +23,10 @@ from qball_gcs.io.logs.tlog_stream import _Totals, _windows, open_tlog
 from qball_gcs.replay import pipeline as replay
 
 TLOGS = sorted(SHARED_LOGS.glob("*.tlog")) if SHARED_LOGS.is_dir() else []
-pytestmark = pytest.mark.skipif(not TLOGS, reason=f"shared logs not found at {SHARED_LOGS}")
+pytestmark = [
+    pytest.mark.shared,
+    pytest.mark.skipif(not TLOGS, reason=f"shared logs not found at {SHARED_LOGS}"),
+]
 SOURCE = SHARED_LOGS / "dronekit_flight.tlog"
 PEAK_RSS_LIMIT_MB = 300.0
 SMALL_WINDOW = 1 << 14  # bytes: many windows even in a small log

@@ -20,7 +20,10 @@ from qball_gcs.io.logs.ulog import read_ulog
 from qball_gcs.replay.pipeline import summarise
 
 RFLYMAD = SHARED_LOGS / "rflymad_TestCase_1_1000000000.ulg"
-pytestmark = pytest.mark.skipif(not RFLYMAD.exists(), reason=f"{RFLYMAD.name} not in shared logs")
+pytestmark = [
+    pytest.mark.shared,
+    pytest.mark.skipif(not RFLYMAD.exists(), reason=f"{RFLYMAD.name} not in shared logs"),
+]
 
 
 @pytest.fixture(scope="module")
