@@ -36,6 +36,18 @@ def test_mistakes_name_the_field(tmp_path, text, words):
     assert "\n" not in str(caught.value)
 
 
+def test_a_misspelt_key_is_named_first_with_the_key_it_resembles(tmp_path):
+    path = tmp_path / "m.toml"
+    path.write_text("altitude_m = -1\n[[legs]]\nnorht_m = 1\n")
+    with pytest.raises(ConfigError) as caught:
+        load_mission(path)
+    message = str(caught.value)
+    assert message == (
+        f"{path}: legs.0.norht_m: unknown key (did you mean north_m?); "
+        "altitude_m: Input should be greater than 0; legs.0.north_m: Field required"
+    )
+
+
 def test_missing_mission():
     with pytest.raises(ConfigError, match="no such mission"):
         load_mission("no_such_mission")

@@ -9,7 +9,9 @@ qball-sitl which physics and wind to simulate.
 
 from __future__ import annotations
 
+import difflib
 import tomllib
+import typing
 from importlib.resources.abc import Traversable
 from pathlib import Path
 
@@ -61,13 +63,45 @@ def read_toml(path: Path | Traversable) -> dict:
         raise ConfigError(f"{path}: not valid TOML: {exc}") from None
 
 
-def format_validation_error(path: Path | Traversable, exc: ValidationError) -> str:
-    """One line naming the first bad field, e.g. `file.toml: vehicle.mass_kg: must be > 0`."""
-    first = exc.errors()[0]
-    field = ".".join(str(part) for part in first["loc"]) or "(top level)"
-    more = len(exc.errors()) - 1
-    suffix = f" (and {more} more problem{'s' if more > 1 else ''})" if more else ""
-    return f"{path}: {field}: {first['msg']}{suffix}"
+def format_validation_error(
+    path: Path | Traversable, exc: ValidationError, model: type[BaseModel] | None = None
+) -> str:
+    """One line naming every bad field, unknown keys first (a typo such as `norht_m` also makes
+    `north_m` missing: the typo is the problem to name), e.g.
+    `m.toml: legs.0.norht_m: unknown key (did you mean north_m?); legs.0.north_m: Field required`.
+    `model`, when given, supplies the known keys a misspelt one is matched against."""
+    errors = sorted(exc.errors(), key=lambda e: e["type"] != "extra_forbidden")  # stable
+    known = _field_names(model) if model is not None else set()
+    problems = []
+    for error in errors:
+        field = ".".join(str(part) for part in error["loc"]) or "(top level)"
+        if error["type"] == "extra_forbidden":
+            key = str(error["loc"][-1]) if error["loc"] else ""
+            close = difflib.get_close_matches(key, known, n=1, cutoff=0.6)
+            hint = f" (did you mean {close[0]}?)" if close else ""
+            problems.append(f"{field}: unknown key{hint}")
+        else:
+            problems.append(f"{field}: {error['msg']}")
+    return f"{path}: {'; '.join(problems)}"
+
+
+def _field_names(model: type[BaseModel]) -> set[str]:
+    """Every key a model and the models inside it accept (for matching a misspelt key)."""
+    names: set[str] = set()
+    pending, seen = [model], set()
+    while pending:
+        current = pending.pop()
+        if current in seen:
+            continue
+        seen.add(current)
+        for name, field in current.model_fields.items():
+            names.add(name)
+            annotation = field.annotation
+            for inner in (annotation, *typing.get_args(annotation)):
+                for candidate in (inner, *typing.get_args(inner)):
+                    if isinstance(candidate, type) and issubclass(candidate, BaseModel):
+                        pending.append(candidate)
+    return names
 
 
 def validate_file(path: Path | Traversable, model: type[BaseModel]) -> BaseModel:
@@ -75,7 +109,7 @@ def validate_file(path: Path | Traversable, model: type[BaseModel]) -> BaseModel
     try:
         return model.model_validate(data)
     except ValidationError as exc:
-        raise ConfigError(format_validation_error(path, exc)) from None
+        raise ConfigError(format_validation_error(path, exc, model)) from None
 
 
 def load_vehicle_config(name_or_path: str | Path = DEFAULT_PRESET) -> VehicleConfig:

@@ -29,7 +29,8 @@ BAD = {
     "no such spec": (None, "no such campaign spec"),
     "not toml": ("flights = = 3", "not valid TOML"),
     "no flights": (TINY.replace("flights = 4\n", ""), "flights: Field required"),
-    "unknown field": (TINY.replace("seed = 10", "seed = 10\nspeed = 3"), "speed: Extra inputs"),
+    "unknown field": (TINY.replace("seed = 10", "seed = 10\nspeed = 3"),
+                      "speed: unknown key (did you mean seed?)"),  # fmt: skip
     "reversed range": (TINY.replace("[0.3, 0.45]", "[0.45, 0.3]"), "high end below its low end"),
     "w above 1": (TINY.replace("[0.3, 0.45]", "[0.3, 1.5]"), "within [0, 1]"),
     "rotor 5": (TINY.replace("w = [0.3", "rotors = [5]\nw = [0.3"), "rotors are 1..4"),
