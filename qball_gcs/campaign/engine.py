@@ -99,6 +99,8 @@ def run_campaign(
     done = table.seeds()
     todo = [seed for seed in seeds if seed not in done]
     workers = len(client.scheduler_info(n_workers=-1)["workers"])
+    if not todo:
+        progress = None  # every seed is in the table already: no "0/0 done" bar
     if progress is not None:
         progress.total = len(todo)
         progress.show(force=True)

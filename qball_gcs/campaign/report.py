@@ -17,6 +17,37 @@ from qball_gcs.campaign.roc import RocCurve
 from qball_gcs.campaign.score import FlightScore, confusion
 
 _ROTOR_COLOURS = ("tab:blue", "tab:orange", "tab:green", "tab:red")
+# What each summary figure (score.summary, `--json`) is, with its unit, for report.md's table.
+_FIGURES = {
+    "flights": "flights in the table",
+    "failed": "flights that raised or killed their workers",
+    "flight_hours": "simulated flight time [h]",
+    "with_fault": "faults that struck while diagnosis ran",
+    "detected": "faults detected (first alarm at or after the onset)",
+    "isolated": "faults isolated to the faulty rotor",
+    "identified": "faults whose loss w was identified",
+    "median_delay_s": "detection delay, median [s]",
+    "p95_delay_s": "detection delay, 95th percentile [s]",
+    "w_error_median_abs": "identification error abs(w_hat - w), median",
+    "w_error_p95_abs": "identification error abs(w_hat - w), 95th percentile",
+    "false_alarms": "false alarms (before the onset, or with no fault)",
+    "healthy_monitored_hours": "healthy flight time diagnosis watched [h]",
+    "false_alarms_per_hour": "false alarms per healthy monitored hour [1/h]",
+    "model_mismatch": "flights where several rotors alarmed at once (model mismatch)",
+    "fdd_not_applicable": "flights where diagnosis found the model does not fit",
+    "outcomes": "mission outcomes (flights)",
+}
+_ROC_TEXT = (
+    "How to read the ROC: each point is one CUSUM threshold h of the fault monitor (the area a "
+    "rotor's estimated loss must build up over its allowance, in w s). Going up and to the "
+    "right along the curve, h falls: more faults are found, and more healthy flights (or "
+    "flights before their onset) raise an alarm. A curve that climbs to the top at once and "
+    "then runs along it means the faults stand well clear of the healthy flights' noise; the "
+    "red dot is the threshold these flights were flown with, and the right-hand panel gives the "
+    "false alarms per healthy flight hour at each h. The ROC is re-scored from each flight's "
+    "stored CUSUM maxima: exact for every threshold up to the first alarm; after the flown "
+    "alarm the vehicle held and re-planned, and later crossings are those of the flight as flown."
+)
 _LABELS = ["none", "1", "2", "3", "4"]
 
 
@@ -133,13 +164,13 @@ def write_report(out_dir: Path, name: str, summary: dict, scores: list[FlightSco
         "Outcomes": plot_outcomes(scores, out_dir / "outcomes.png"),
         "ROC": plot_roc(curve, flown_s, out_dir / "roc.png"),
     }
-    lines = [f"# Campaign `{name}`", "", "| figure | value |", "| --- | --- |"]
-    lines += [f"| {key} | {_cell(value)} |" for key, value in summary.items()]
+    lines = [f"# Campaign `{name}`", "", "| figure | value | key in `--json` |",
+             "| --- | --- | --- |"]  # fmt: skip
+    lines += [f"| {_FIGURES.get(key, key)} | {_cell(value)} | `{key}` |"
+              for key, value in summary.items()]  # fmt: skip
     for title, image in images.items():
         lines += ["", f"## {title}", "", f"![{title}]({image})"]
-    lines += ["", "The ROC is re-scored from each flight's stored CUSUM maxima: exact for every "
-              "threshold up to the first alarm; after the flown alarm the vehicle held and "
-              "re-planned, and later crossings are those of the flight as flown."]  # fmt: skip
+    lines += ["", _ROC_TEXT]
     if failures:
         lines += ["", f"## Failed flights ({len(failures)})", "", "| seed | error |",
                   "| --- | --- |"]  # fmt: skip

@@ -7,9 +7,11 @@ one line on stderr for a bad spec, option or --out, or a scheduler that cannot b
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import os
 import re
+import time
 from pathlib import Path
 
 from qball_gcs.errors import EXIT_OK, UserError
@@ -74,9 +76,11 @@ def run(args) -> int:
     seeds = spec.seeds(args.flights)
     progress = Progress(f"campaign {spec.name}", len(seeds))
     workers = args.workers or os.cpu_count() or 1
+    started = time.monotonic()  # wall_s is the whole run: the cluster's start-up, the report
     with engine.dask_client(workers, args.scheduler) as client:
         stats = engine.run_campaign(spec, base, seeds, table, client, progress=progress)
     summary = report(out_dir, spec, seeds, table)
+    stats = dataclasses.replace(stats, wall_s=time.monotonic() - started)
     if args.json:
         rate = stats.flight_h_per_wall_h
         print(json.dumps({**summary, "flown_now": stats.flown, "skipped": stats.skipped,

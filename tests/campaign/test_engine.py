@@ -29,8 +29,19 @@ def _comparable(row: dict) -> dict:
 
 
 def _campaign(argv, capsys) -> dict:
+    summary, _ = _campaign_and_stderr(argv, capsys)
+    return summary
+
+
+def _campaign_and_stderr(argv, capsys) -> tuple[dict, str]:
+    started = time.monotonic()
     assert main(["campaign", *argv, "--json"]) == 0
-    return json.loads(capsys.readouterr().out)
+    took_s = time.monotonic() - started
+    said = capsys.readouterr()
+    summary = json.loads(said.out)
+    # wall_s is the whole run (the cluster's start-up and the report too), not just the flights
+    assert 0.8 * took_s <= summary["wall_s"] <= took_s + 0.01
+    return summary, said.err
 
 
 def test_a_small_campaign_on_two_local_workers(tmp_path, capsys):
@@ -47,7 +58,9 @@ def test_a_small_campaign_on_two_local_workers(tmp_path, capsys):
     for name in ("report.md", "roc.png", "confusion.png", "delay_per_rotor.png", "w_error.png",
                  "outcomes.png"):  # fmt: skip
         assert (out / name).stat().st_size > 0
-    assert "![ROC](roc.png)" in (out / "report.md").read_text()
+    report = (out / "report.md").read_text()
+    assert "![ROC](roc.png)" in report and "How to read the ROC" in report
+    assert "| detection delay, median [s] |" in report and "`median_delay_s`" in report
 
 
 def test_resume_skips_the_seeds_in_the_table(tmp_path, capsys):
@@ -57,7 +70,7 @@ def test_resume_skips_the_seeds_in_the_table(tmp_path, capsys):
                       capsys)  # fmt: skip
     assert first["flown_now"] == 2 and first["skipped"] == 0
     flown_s = sum(row["flight_s"] for row in ResultTable(out).rows())
-    assert first["flight_h_per_wall_h"] == pytest.approx(flown_s / first["wall_s"], rel=0.01)
+    assert first["flight_h_per_wall_h"] == pytest.approx(flown_s / first["wall_s"], abs=0.051)
     table = out / "flights.jsonl"
     kept = table.read_text().splitlines()
     torn = json.dumps(json.loads(kept[1]))[:40]  # seed 11's line, cut as by a kill mid-write
@@ -67,7 +80,9 @@ def test_resume_skips_the_seeds_in_the_table(tmp_path, capsys):
     rows = ResultTable(out).rows()
     assert sorted(r["seed"] for r in rows) == [10, 11, 12, 13]
     assert _comparable(json.loads(kept[1])) == _comparable(rows_by_seed(rows)[11])
-    done = _campaign([str(spec_path), "--workers", "1", "--out", str(out)], capsys)
+    done, said = _campaign_and_stderr([str(spec_path), "--workers", "1", "--out", str(out)],
+                                      capsys)  # fmt: skip
+    assert "0/0" not in said and "done" not in said  # no empty progress bar, once or twice
     assert done["flown_now"] == 0 and done["skipped"] == 4 and done["flights"] == 4
     assert done["flight_h_per_wall_h"] is None  # nothing flew: no rate
     other = write_spec(tmp_path, spec_path.read_text().replace("seed = 10", "seed = 20"), "b.toml")
