@@ -24,11 +24,28 @@ def test_desired_pitch_has_the_papers_sign(qball):
     # 1.5 m south (paper x = -1.5): the start accelerates towards -x, so x'' = g theta < 0:
     # nose up, which the paper's Fig 1(a) draws as a negative theta.
     south = Trajectory.between((0, 0, 0.3, 0), (-1.5, 0, 0.3, 0), 5.46)
-    desired = desired_series([(10.0, south)], qball.gravity_m_s2, end_s=20.0)
+    desired = desired_series([(10.0, south)], qball, end_s=20.0)
     assert desired.t_s[0] == pytest.approx(10.0) and desired.t_s[-1] < 20.0
     assert desired.pitch_paper_deg[0] < -9.0
     assert desired.north_m[-1] == pytest.approx(-1.5, abs=1e-3)
     assert desired.height_m[0] == pytest.approx(0.3)
+
+
+def test_planned_pwm_is_the_mixer_inverted_along_the_trajectory(qball):
+    south = Trajectory.between((0, 0, 0.3, 0), (-1.5, 0, 0.3, 0), 5.46)
+    desired = desired_series([(0.0, south)], qball, end_s=6.0)
+    hover = qball.mass_kg * qball.gravity_m_s2 / (4 * qball.thrust_gain_n)
+    # rotor 1 (aft) and 2 (forward) share the pitch torque u_theta = K L (u1 - u2), from the
+    # fourth derivative of x (eq 19); rotors 3 and 4 hold the hover command
+    snap = south.at(0.0).snap[0]
+    u_theta = qball.inertia_pitch_kg_m2 * snap / qball.gravity_m_s2
+    step = u_theta / (2 * qball.thrust_gain_n * qball.arm_length_m)
+    assert desired.pwm[0] == pytest.approx((hover + step, hover - step, hover, hover))
+    assert desired.pwm[-1] == pytest.approx((hover,) * 4, abs=1e-5)  # settled
+    # re-planned after rotor 2 lost 40 %: it must be commanded 1 / 0.6 times as much
+    damaged = desired_series([(0.0, south)], qball, end_s=6.0, losses=[(3.0, (0, 0.4, 0, 0))])
+    assert damaged.pwm[0] == pytest.approx(desired.pwm[0])
+    assert damaged.pwm[-1] == pytest.approx((hover, hover / 0.6, hover, hover), abs=1e-5)
 
 
 def test_measured_pitch_is_converted_to_the_papers_sign():
@@ -38,7 +55,7 @@ def test_measured_pitch_is_converted_to_the_papers_sign():
 def test_segments_hand_over_at_the_next_start(qball):
     first = Trajectory.between((0, 0, 0, 0), (0, 0, 0.3, 0), 1.2)
     second = Trajectory.between((0, 0, 0.3, 0), (-1.5, 0, 0.3, 0), 5.46)
-    desired = desired_series([(0.0, first), (4.0, second)], qball.gravity_m_s2, end_s=12.0)
+    desired = desired_series([(0.0, first), (4.0, second)], qball, end_s=12.0)
     before = desired.t_s < 4.0
     assert desired.north_m[before] == pytest.approx(0.0)
     assert desired.height_m[before][-1] == pytest.approx(0.3, abs=1e-3)
@@ -79,6 +96,15 @@ def test_effectiveness_panels_one_per_rotor_cut_at_landing(qball, tmp_path):
     panels[1](ax)
     rotor2 = ax.get_lines()[0].get_ydata()
     assert rotor2[0] == 1.0 and rotor2[-1] == pytest.approx(0.6)  # no snap back to 1
+    isolated = effectiveness_panels(EstimateTrace(t, w, np.full((101, 4), 0.01)), end_s=8.0,
+                                    isolated=(2, 3.56))  # fmt: skip
+    notes = []
+    for panel in isolated:
+        ax = Figure().subplots()
+        panel(ax)
+        notes.append([text.get_text() for text in ax.texts])
+    assert notes[1] == [] and all("alarm on rotor 2 is taken as the one fault" in n[0]
+                                  for n in (notes[0], notes[2], notes[3]))  # fmt: skip
     record = FlightRecord()
     record.segments.append((0.0, Trajectory.between((0, 0, 0.3, 0), (-1.5, 0, 0.3, 0), 5.46)))
     path = plot_flight(record, qball, tmp_path / "f2.png", extra_panels=panels)

@@ -281,12 +281,16 @@ def _plot(executor, mission, config, path: Path, scenario: Scenario, history) ->
     panels = ()
     trace = executor.faults.pipeline.estimates() if executor.faults is not None else None
     if trace is not None and len(trace.t_vehicle_s) and scenario.fault:
-        panels = effectiveness_panels(trace, end_s=record.landing_at_s)
+        alarm = next((e for e in history if e["event"] == "fault_detected"), None)
+        isolated = None if alarm is None else (alarm["rotor"], alarm["t_vehicle_s"])
+        panels = effectiveness_panels(trace, end_s=record.landing_at_s, isolated=isolated)
     return plot_flight(
         record, config.vehicle, path, title=figure_title(mission, executor.legs, history),
         window_s=leg_window(first.started_at_s, record.landing_at_s, end_s),
         limits=FigureLimits(mission.limits.theta_max_deg, mission.limits.u_max),
         markers=markers, peak_note=peak_note(first), extra_panels=panels,
+        losses=[(e["t_vehicle_s"], tuple(e["loss"])) for e in history
+                if e["event"] == "replanned" and e.get("loss")],
     )  # fmt: skip
 
 
