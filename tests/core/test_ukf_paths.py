@@ -153,8 +153,12 @@ def test_pipeline_call_kinds_equal_filterpys_filter(qball):
         assert got == want, where
         assert ours.counts == theirs.counts, where
         np.testing.assert_allclose(ours._ukf.x, theirs._ukf.x, rtol=1e-9, atol=1e-11, err_msg=where)
-        np.testing.assert_allclose(ours.covariance, theirs.covariance, rtol=1e-9, atol=1e-13,
-                                   err_msg=where)  # fmt: skip
+        # Equal to rounding: numba compiles for this CPU (fused multiply-adds where it has
+        # them), so the covariance's smallest terms may differ in their last digits against
+        # the matrix's scale (seen: 1e-12 absolute on entries of 1e-7, with a diagonal of 1e-4).
+        scale = np.abs(theirs.covariance).max()
+        np.testing.assert_allclose(ours.covariance, theirs.covariance, rtol=1e-9,
+                                   atol=1e-9 * scale, err_msg=where)  # fmt: skip
         if name == "update_stacked" and got:
             n_updates += 1
             assert ours.last_nis_per_dim["stacked"] == pytest.approx(
