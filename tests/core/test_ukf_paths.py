@@ -153,11 +153,12 @@ def test_pipeline_call_kinds_equal_filterpys_filter(qball):
         assert got == want, where
         assert ours.counts == theirs.counts, where
         np.testing.assert_allclose(ours._ukf.x, theirs._ukf.x, rtol=1e-9, atol=1e-11, err_msg=where)
-        # Equal to rounding: numba compiles for this CPU (fused multiply-adds where it has
-        # them), so the covariance's smallest terms may differ in their last digits against
-        # the matrix's scale (seen: 1e-12 absolute on entries of 1e-7, with a diagonal of 1e-4).
+        # Equal to rounding, not to the bit: filterpy's products go through numpy's BLAS,
+        # whose summation order depends on the CPU's kernels, and the update subtracts
+        # K S K^T from P, which cancels most of it. Seen on one machine (with and without
+        # numba): 1e-8 relative on the loss variances, 1e-12 absolute on entries of 1e-7.
         scale = np.abs(theirs.covariance).max()
-        np.testing.assert_allclose(ours.covariance, theirs.covariance, rtol=1e-9,
+        np.testing.assert_allclose(ours.covariance, theirs.covariance, rtol=1e-7,
                                    atol=1e-9 * scale, err_msg=where)  # fmt: skip
         if name == "update_stacked" and got:
             n_updates += 1
