@@ -14,7 +14,9 @@ State vector, shape (16,), float64:
     0-2 x, y, z [m]; 3-5 vx, vy, vz [m/s]; 6-8 phi, theta, psi [rad]; 9-11 p, q, r [rad/s];
     12-15 motor PWM m1..m4 [-].
 The step functions are compiled with numba: they take the packed constants of
-`model_constants(params)` rather than the pydantic object.
+`model_constants(params)` (layout: the C_* indices) rather than the pydantic object. The RK4 is
+the shared one (`qball_gcs.shared.rk4`): `rk4_step_into` is it for this model, in place, as the
+filter's predict and the SITL plant run it.
 """
 
 from __future__ import annotations
@@ -22,20 +24,25 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
 
 from qball_gcs.core.params import VehicleParams
+from qball_gcs.shared.compiled import compiled
+from qball_gcs.shared.rk4 import rk4_stepper
 
 N_STATE = 16
 IX, IY, IZ, IVX, IVY, IVZ, IPHI, ITHETA, IPSI, IP, IQ, IR = range(12)
 IMOTOR = 12  # first of the four motor states
 
-# Indices into the packed constants.
-_M, _G, _L, _K, _KPSI, _JX, _JY, _JZ, _OMEGA, _SAT = range(10)
+# Indices into the packed constants (model_constants): mass [kg], gravity [m/s^2], arm length [m],
+# thrust gain K [N], yaw gain Kpsi [m], inertias roll, pitch, yaw [kg m^2], motor bandwidth
+# [rad/s], PWM saturation [-].
+C_MASS, C_GRAVITY, C_ARM, C_THRUST_GAIN, C_YAW_GAIN = range(5)
+C_JX, C_JY, C_JZ, C_MOTOR_BANDWIDTH, C_PWM_SATURATION = range(5, 10)
+N_CONSTS = 10
 
 
 def model_constants(params: VehicleParams) -> np.ndarray:
-    """Pack parameters for the compiled functions, shape (10,)."""
+    """Pack parameters for the compiled functions, shape (N_CONSTS,), in C_* order."""
     return np.array(
         [
             params.mass_kg,
@@ -61,7 +68,7 @@ def hover_state(params: VehicleParams, x_m=0.0, y_m=0.0, z_m=0.0, psi_rad=0.0) -
     return state
 
 
-@njit(cache=True)
+@compiled
 def state_derivative(state, pwm_cmd, loss, consts):
     """d state / dt for motor commands `pwm_cmd` (4,) and losses of effectiveness `loss` (4,)."""
     out = np.empty(N_STATE)
@@ -69,12 +76,14 @@ def state_derivative(state, pwm_cmd, loss, consts):
     return out
 
 
-@njit(cache=True)
+@compiled
 def state_derivative_into(state, pwm_cmd, loss, consts, out):
     """`state_derivative` written into `out` (N_STATE,): the plant's and the filter's inner loops
     reuse one array instead of allocating one per stage."""
-    m, g, arm, k, kpsi = consts[_M], consts[_G], consts[_L], consts[_K], consts[_KPSI]
-    jx, jy, jz, omega, sat = consts[_JX], consts[_JY], consts[_JZ], consts[_OMEGA], consts[_SAT]
+    m, g, arm = consts[C_MASS], consts[C_GRAVITY], consts[C_ARM]
+    k, kpsi = consts[C_THRUST_GAIN], consts[C_YAW_GAIN]
+    jx, jy, jz = consts[C_JX], consts[C_JY], consts[C_JZ]
+    omega, sat = consts[C_MOTOR_BANDWIDTH], consts[C_PWM_SATURATION]
     phi, theta, psi = state[IPHI], state[ITHETA], state[IPSI]
     p, q, r = state[IP], state[IQ], state[IR]
     f1 = k * (1.0 - loss[0]) * state[IMOTOR]
@@ -107,19 +116,24 @@ def state_derivative_into(state, pwm_cmd, loss, consts, out):
         out[IMOTOR + i] = omega * (command - state[IMOTOR + i])
 
 
-@njit(cache=True)
+# One RK4 step of the model in place: rk4_step_into(state, dt_s, stage, slopes, pwm_cmd, loss,
+# consts), stage (N_STATE,) and slopes (4, N_STATE) scratch (see qball_gcs.shared.rk4).
+rk4_step_into = rk4_stepper(state_derivative_into)
+
+
+@compiled
 def rk4_step(state, pwm_cmd, loss, consts, dt_s):
-    """One classical Runge-Kutta step of `dt_s` seconds with the inputs held."""
-    k1 = state_derivative(state, pwm_cmd, loss, consts)
-    k2 = state_derivative(state + 0.5 * dt_s * k1, pwm_cmd, loss, consts)
-    k3 = state_derivative(state + 0.5 * dt_s * k2, pwm_cmd, loss, consts)
-    k4 = state_derivative(state + dt_s * k3, pwm_cmd, loss, consts)
-    return state + dt_s / 6.0 * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+    """One classical Runge-Kutta step of `dt_s` seconds with the inputs held; a new state."""
+    out = state.copy()
+    rk4_step_into(out, dt_s, np.empty(N_STATE), np.empty((4, N_STATE)), pwm_cmd, loss, consts)
+    return out
 
 
-@njit(cache=True)
+@compiled
 def integrate(state, pwm_cmd, loss, consts, dt_s, n_steps):
-    """`n_steps` RK4 steps of `dt_s` with the inputs held; returns the final state."""
+    """`n_steps` RK4 steps of `dt_s` with the inputs held; returns the final state (a new array)."""
+    out = state.copy()
+    stage, slopes = np.empty(N_STATE), np.empty((4, N_STATE))
     for _ in range(n_steps):
-        state = rk4_step(state, pwm_cmd, loss, consts, dt_s)
-    return state
+        rk4_step_into(out, dt_s, stage, slopes, pwm_cmd, loss, consts)
+    return out

@@ -8,7 +8,7 @@ z up); callers convert MAVLink NED/FRD values with `qball_gcs.core.frames` first
 
 The input is the commanded rotor PWM (dimensionless, zero-order hold between samples); the motor
 lag and the PWM saturation are inside the model, so the filter predicts with the code the SITL
-plant integrates (`model.state_derivative`, stepped exactly as `model.rk4_step` does).
+plant integrates (`model.rk4_step_into`, the shared RK4 over `model.state_derivative_into`).
 
 The filter is filterpy's: Merwe scaled sigma points and weights, its unscented transform,
 predict and update, computed on whole arrays by `core/unscented.py` (tests hold a cycle equal to
@@ -34,7 +34,6 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
 
 from qball_gcs.core import model
 from qball_gcs.core.params import VehicleParams
@@ -56,6 +55,7 @@ from qball_gcs.core.unscented import (
     _transform,
     _update,
 )
+from qball_gcs.shared.compiled import compiled
 
 __all__ = [
     "ILOSS",
@@ -71,20 +71,18 @@ __all__ = [
 ]
 
 
-@njit(cache=True)
+@compiled
 def propagate_sigmas(sigmas, seg_dt_s, seg_pwm, consts, max_step_s):
     """Push every sigma point (rows of `sigmas`, shape (n, 20)) through the model.
 
     The input is piecewise constant: `seg_pwm[k]` (4,) held for `seg_dt_s[k]` seconds, in order,
-    integrated in steps of at most `max_step_s`. Each step is `model.rk4_step` (same stages, same
-    `model.state_derivative`) written without temporary arrays: the stages go into buffers made
-    once per call and each point is integrated in place in its output row. The arithmetic is
-    rk4_step's, operation for operation; tests hold it equal to `model.rk4_step`.
+    integrated in steps of at most `max_step_s`, each `model.rk4_step_into` (the model's RK4,
+    the plant's) on the point's row of the output, with stage buffers made once per call.
     w is a random walk, so its part of each sigma point is carried unchanged.
     """
     n_sigma, n = sigmas.shape[0], ILOSS
     out = np.empty_like(sigmas)
-    stage, k1, k2, k3, k4 = np.empty(n), np.empty(n), np.empty(n), np.empty(n), np.empty(n)
+    stage, slopes = np.empty(n), np.empty((4, n))
     for i in range(n_sigma):
         state = out[i, :n]
         state[:] = sigmas[i, :n]
@@ -94,18 +92,7 @@ def propagate_sigmas(sigmas, seg_dt_s, seg_pwm, consts, max_step_s):
             n_steps = max(1, int(math.ceil(seg_dt_s[k] / max_step_s - 1e-9)))
             h = seg_dt_s[k] / n_steps
             for _ in range(n_steps):
-                model.state_derivative_into(state, pwm, loss, consts, k1)
-                for j in range(n):
-                    stage[j] = state[j] + 0.5 * h * k1[j]
-                model.state_derivative_into(stage, pwm, loss, consts, k2)
-                for j in range(n):
-                    stage[j] = state[j] + 0.5 * h * k2[j]
-                model.state_derivative_into(stage, pwm, loss, consts, k3)
-                for j in range(n):
-                    stage[j] = state[j] + h * k3[j]
-                model.state_derivative_into(stage, pwm, loss, consts, k4)
-                for j in range(n):
-                    state[j] += h / 6.0 * (k1[j] + 2.0 * k2[j] + 2.0 * k3[j] + k4[j])
+                model.rk4_step_into(state, h, stage, slopes, pwm, loss, consts)
         out[i, n:] = sigmas[i, n:]
     return out
 
@@ -127,7 +114,7 @@ _WHOLE_PARTS = (("position", "position"), ("attitude", "attitude"), ("imu", "imu
 _NO_POINTS = np.empty((0, N_FILTER))  # sigmas_f before the first draw
 
 
-@njit(cache=True)
+@compiled
 def measurement_rows(sigmas, columns, thrust_per_kg):
     """h(x) of every sigma point (rows of `sigmas`), shape (n, len(columns)); see _COLUMNS."""
     out = np.zeros((sigmas.shape[0], columns.shape[0]))
@@ -149,12 +136,12 @@ def _imu_of_sigmas(sigmas, thrust_per_kg):
     return measurement_rows(sigmas, np.array(_COLUMNS["imu"]), thrust_per_kg)
 
 
-@njit(cache=True)
+@compiled
 def _all_finite(values):
     return np.all(np.isfinite(values))
 
 
-@njit(cache=True)
+@compiled
 def _loss_sigma(P):
     """Standard deviation of each loss estimate, from the diagonal of P (negatives as 0)."""
     out = np.empty(N_LOSS)
@@ -163,7 +150,7 @@ def _loss_sigma(P):
     return out
 
 
-@njit(cache=True)
+@compiled
 def _clip_unit(x, start):
     """Project x[start:] onto [0, 1] in place; True if that moved anything."""
     moved = False
@@ -175,7 +162,7 @@ def _clip_unit(x, start):
     return moved
 
 
-@njit(cache=True)
+@compiled
 def _predict_kernel(x, P, scale, wm, wc, q, seg_dt_s, seg_pwm, consts, max_step_s):
     """One predict in one compiled call, in SigmaPointFilter's order: draw the points of x and
     P, propagate_sigmas, unscented transform plus q, redraw sigmas_f from the prior, clip w.
@@ -191,7 +178,7 @@ def _predict_kernel(x, P, scale, wm, wc, q, seg_dt_s, seg_pwm, consts, max_step_
     return x_prior, p_prior, sigmas_f, ok, moved
 
 
-@njit(cache=True)
+@compiled
 def _update_kernel(x, P, sigmas_f, redraw, scale, wm, wc, z, R, columns, thrust_per_kg):
     """One update in one compiled call: sigmas_f (drawn again from x and P if `redraw`), h of
     every point (measurement_rows), SigmaPointFilter's update, clip w. (x, P, sigmas_f, y, SI,
@@ -208,7 +195,7 @@ def _update_kernel(x, P, sigmas_f, redraw, scale, wm, wc, z, R, columns, thrust_
     return x_post, p_post, sigmas_f, y, si, nis, status
 
 
-@njit(cache=True)
+@compiled
 def _cycle_kernel(
     x, P, scale, wm, wc, q, seg_dt_s, seg_pwm, consts, max_step_s, z, R, columns, thrust_per_kg
 ):

@@ -18,7 +18,8 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
+
+from qball_gcs.shared.compiled import compiled
 
 
 def merwe_weights(n: int, alpha: float, beta: float, kappa: float):
@@ -31,7 +32,7 @@ def merwe_weights(n: int, alpha: float, beta: float, kappa: float):
     return wm, wc, lambda_ + n
 
 
-@njit(cache=True)
+@compiled
 def _cholesky_lower(a, scale=1.0):
     """(L, ok): L lower triangular with L L^T = scale * a; ok False when that is not positive
     definite. Each element is scaled as it is read: the same products as forming scale * a
@@ -54,7 +55,7 @@ def _cholesky_lower(a, scale=1.0):
     return low, True
 
 
-@njit(cache=True)
+@compiled
 def _sigma_points(x, P, scale):
     """(sigmas, ok) of merwe_sigma_points; U's row k is L's column k."""
     n = x.shape[0]
@@ -68,7 +69,7 @@ def _sigma_points(x, P, scale):
     return sigmas, ok
 
 
-@njit(cache=True)
+@compiled
 def _add_symmetric(cov, i, j, value):
     """cov[i, j] += value and, off the diagonal, cov[j, i] += value."""
     cov[i, j] += value
@@ -76,7 +77,7 @@ def _add_symmetric(cov, i, j, value):
         cov[j, i] += value
 
 
-@njit(cache=True)
+@compiled
 def _transform(sigmas, wm, wc, noise_cov):
     """(mean, cov, residuals) of unscented_transform, in loops (the matrices are small)."""
     n_points, n = sigmas.shape
@@ -121,7 +122,7 @@ def _transform(sigmas, wm, wc, noise_cov):
     return mean, cov, residuals
 
 
-@njit(cache=True)
+@compiled
 def _spd_inverse(a):
     """(a^-1, ok) of a symmetric positive definite a, from its Cholesky factor."""
     n = a.shape[0]
@@ -150,7 +151,7 @@ def _spd_inverse(a):
 _OK, _S_NOT_DEFINITE, _NOT_FINITE = 0, 1, 2
 
 
-@njit(cache=True)
+@compiled
 def _update(x, P, sigmas_f, wm, wc, z, R, rows):
     """(x, P, y, SI, nis, status) of the Kalman update: x + K y, P - K S K^T with K = Pxz S^-1,
     P made symmetric again after the subtraction; nis = y^T S^-1 y."""

@@ -1,9 +1,7 @@
 """The onboard control law, compiled: reference model, position and attitude LQR, mixer.
 
-Pure numerical code for the numba loop in sitl/lockstep.py. Gains and constants come from
-sitl/controller.py (designed with scipy); the array layouts they share are defined here, so that
-every cached numba function in this module depends on this file alone (numba's disk cache does
-not notice edits in other modules).
+Pure numerical code for the numba loop in sitl/plant/lockstep.py. Gains and constants come from
+sitl/controller.py (designed with scipy); the array layouts they share are defined here.
 
 Paper frame (x forward, y left, z up). Virtual inputs v = (U_z, tau_theta, tau_phi, tau_psi) [N,
 N m]; the motor lag is tracked by an internal copy of it driven by the controller's own commands.
@@ -14,7 +12,8 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
+
+from qball_gcs.shared.compiled import compiled
 
 N_POS = 20  # states of the position-mode design
 N_ATT = 12  # states of the attitude-mode design
@@ -85,25 +84,25 @@ N_MEMORY = 19
 N_CTRL_CONSTS = 20
 
 
-@njit(cache=True)
+@compiled
 def wrap_angle(angle_rad):
     """Angle wrapped to [-pi, pi)."""
     return (angle_rad + math.pi) % (2.0 * math.pi) - math.pi
 
 
-@njit(cache=True)
+@compiled
 def _clip(value, limit):
     return min(max(value, -limit), limit)
 
 
-@njit(cache=True)
+@compiled
 def _spread(values):
     high = max(max(values[0], values[1]), max(values[2], values[3]))
     low = min(min(values[0], values[1]), min(values[2], values[3]))
     return high, low
 
 
-@njit(cache=True)
+@compiled
 def mix(u_z, tau_theta, tau_phi, tau_psi, cc, pwm_out):
     """Invert the mixer (paper eq 2) into `pwm_out` (4,), within [0, pwm_saturation].
 
@@ -149,7 +148,7 @@ def mix(u_z, tau_theta, tau_phi, tau_psi, cc, pwm_out):
     return shift != quarter, yaw_scaled
 
 
-@njit(cache=True)
+@compiled
 def _lagged_virtual(mem, cc):
     """Virtual inputs (U_z, tau_theta, tau_phi, tau_psi) of the internal motor-lag estimate."""
     k, arm, kpsi = cc[CC_K], cc[CC_L], cc[CC_KPSI]
@@ -162,7 +161,7 @@ def _lagged_virtual(mem, cc):
     )
 
 
-@njit(cache=True)
+@compiled
 def _reference(sp, mem, cc, dt_s, ref):
     """Reference position, velocity, acceleration (9,) into `ref` for the position law.
 
@@ -201,7 +200,7 @@ def _reference(sp, mem, cc, dt_s, ref):
         ref[6 + i] = acc[i]
 
 
-@njit(cache=True)
+@compiled
 def _limit_xy_z(vec, limit_xy, limit_z):
     norm = math.sqrt(vec[0] * vec[0] + vec[1] * vec[1])
     if norm > limit_xy:
@@ -210,7 +209,7 @@ def _limit_xy_z(vec, limit_xy, limit_z):
     vec[2] = _clip(vec[2], limit_z)
 
 
-@njit(cache=True)
+@compiled
 def _position_law(meas, sp, mem, cc, k_pos, dt_s, on_ground, integrate, integrate_yaw):
     """Position-mode LQR: returns (U_z, tau_theta, tau_phi, tau_psi).
 
@@ -284,7 +283,7 @@ def _position_law(meas, sp, mem, cc, k_pos, dt_s, on_ground, integrate, integrat
     return (m * g + duz_ff + v0) / tilt_cos, v1, v2, v3
 
 
-@njit(cache=True)
+@compiled
 def _attitude_law(meas, sp, mem, cc, k_att, dt_s, integrate, integrate_yaw):
     """Attitude-mode LQR: returns (U_z, tau_theta, tau_phi, tau_psi); U_z is the setpoint's."""
     ephi = meas[6] - sp[SP_PHI]
@@ -305,7 +304,7 @@ def _attitude_law(meas, sp, mem, cc, k_att, dt_s, integrate, integrate_yaw):
     return sp[SP_THRUST], _gain_row(k_att, 0, e), _gain_row(k_att, 1, e), _gain_row(k_att, 2, e)
 
 
-@njit(cache=True)
+@compiled
 def _gain_row(gain, i, e):
     """Row i of -gain @ e, summed left to right (no array allocated for the product)."""
     acc = 0.0
@@ -314,7 +313,7 @@ def _gain_row(gain, i, e):
     return acc
 
 
-@njit(cache=True)
+@compiled
 def control_step(meas, sp, mem, mode, on_ground, k_pos, k_att, cc, dt_s, pwm_out):
     """One control update.
 

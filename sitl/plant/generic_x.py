@@ -21,9 +21,9 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from numba import njit
 
 from qball_gcs.core.model import N_STATE
+from qball_gcs.shared.compiled import compiled
 
 # Packed constants layout.
 (G_M, G_G, G_JX, G_JY, G_JZ, G_K2, G_K1, G_KAPPA, G_TAU, G_DXY, G_DZ) = range(11)
@@ -96,14 +96,14 @@ def hover_command(spec) -> float:
     return float(command_for_thrust(spec.mass_kg * spec.gravity_m_s2 / 4.0, pack_constants(spec)))
 
 
-@njit(cache=True)
+@compiled
 def rotor_thrust(speed, consts):
     """Healthy thrust [N] at normalised rotor speed `speed` (0..1)."""
     n = max(speed, 0.0)
     return consts[G_K2] * n * n + consts[G_K1] * n
 
 
-@njit(cache=True)
+@compiled
 def command_for_thrust(thrust_n, consts):
     """The throttle whose steady rotor speed gives `thrust_n` (clipped to what a rotor can do)."""
     k2, k1 = consts[G_K2], consts[G_K1]
@@ -111,7 +111,7 @@ def command_for_thrust(thrust_n, consts):
     return (-k1 + math.sqrt(k1 * k1 + 4.0 * k2 * t)) / (2.0 * k2)
 
 
-@njit(cache=True)
+@compiled
 def _rotation(phi, theta, psi, rot):
     """Body-to-world rotation, ZYX Euler angles (paper frame)."""
     cphi, sphi = math.cos(phi), math.sin(phi)
@@ -128,7 +128,7 @@ def _rotation(phi, theta, psi, rot):
     rot[2, 2] = cth * cphi
 
 
-@njit(cache=True)
+@compiled
 def body_force(state, loss, wind, consts, rot, force):
     """Thrust plus drag on the body [N], paper body frame, into `force` (3,); returns torques.
 
@@ -152,9 +152,17 @@ def body_force(state, loss, wind, consts, rot, force):
     return tau_x, tau_y, tau_z
 
 
-@njit(cache=True)
+@compiled
 def state_derivative(state, cmd, loss, wind, consts):
     """d state / dt for throttle commands `cmd` (4,), losses `loss` (4,), wind (3,) [m/s]."""
+    out = np.empty(N_STATE)
+    state_derivative_into(state, cmd, loss, wind, consts, out)
+    return out
+
+
+@compiled
+def state_derivative_into(state, cmd, loss, wind, consts, out):
+    """`state_derivative` written into `out` (N_STATE,), as the plant's RK4 stages want it."""
     m, g = consts[G_M], consts[G_G]
     jx, jy, jz = consts[G_JX], consts[G_JY], consts[G_JZ]
     rot = np.empty((3, 3))
@@ -164,7 +172,6 @@ def state_derivative(state, cmd, loss, wind, consts):
     p, q, r = state[9], state[10], state[11]
     sphi, cphi = math.sin(phi), math.cos(phi)
     cth = math.cos(theta)
-    out = np.empty(N_STATE)
     for i in range(3):
         out[i] = state[3 + i]
         out[3 + i] = (rot[i, 0] * force[0] + rot[i, 1] * force[1] + rot[i, 2] * force[2]) / m
@@ -177,10 +184,9 @@ def state_derivative(state, cmd, loss, wind, consts):
     out[11] = (tau_z + (jx - jy) * p * q) / jz
     for i in range(4):
         out[12 + i] = (min(max(cmd[i], 0.0), 1.0) - state[12 + i]) / consts[G_TAU]
-    return out
 
 
-@njit(cache=True)
+@compiled
 def specific_force(state, loss, wind, consts):
     """What an accelerometer at the centre of mass reads in flight, paper body frame [m/s^2]."""
     rot = np.empty((3, 3))
@@ -189,12 +195,12 @@ def specific_force(state, loss, wind, consts):
     return force / consts[G_M]
 
 
-@njit(cache=True)
+@compiled
 def _spread(values):
     return values.max(), values.min()
 
 
-@njit(cache=True)
+@compiled
 def allocate(u_z, tau_x, tau_y, tau_z, consts, cmd_out):
     """Rotor throttles for a wrench, through the thrust curve's inverse, into `cmd_out` (4,).
 

@@ -1,10 +1,9 @@
-"""The compiled loop for plants in moving air: the generic X quadrotor, and the Qball-X4 in wind.
+"""What the plant loop (sitl/plant/lockstep.py) adds in moving air and for the generic X plant.
 
-The same lockstep as sitl/plant/lockstep.py (controller at its rate with the command held, RK4
-plant, rigid sticky ground) plus what the still-air Qball loop has no need of: the wind (mean,
-Dryden turbulence, gusts), IMU vibration, and for the generic plant the allocation of the
-controller's wrench through that plant's own geometry and thrust curve. The Qball in still air
-keeps its own loop, so that nothing about it changes.
+The wind (mean, Dryden turbulence, gusts) and the IMU vibration, advanced every physics step
+from their own noise buffer, and the generic plant's command path. The loop switches them on
+with `AF_AIR_ON` (the generic plant, or any wind); the Qball in still air runs without them,
+and its drag (sitl/plant/dynamics.py) is on exactly when they are.
 
 The controller (sitl/plant/control_law.py) always commands the Qball-form mixer of the
 VehicleParams it was designed on. On the generic plant those are `onboard_params`: the plant's
@@ -16,19 +15,14 @@ mapped through the inverse thrust curve to ESC throttle.
 
 from __future__ import annotations
 
-import hashlib
-import inspect
 import math
-import sys
-from functools import lru_cache
 
 import numpy as np
-from numba import njit
 
-from qball_gcs.core import model as qmodel
-from qball_gcs.core.model import IMOTOR, IPSI, IZ, N_STATE
+from qball_gcs.core.model import IMOTOR, IPSI, IVX, IZ, N_STATE
 from qball_gcs.core.params import EscMapping, VehicleParams
-from sitl.plant import control_law, controller, generic_x, lockstep, vibration, wind
+from qball_gcs.shared.compiled import compiled
+from sitl.plant import control_law, controller, generic_x, vibration, wind
 from sitl.plant.control_law import (
     CC_K,
     CC_KPSI,
@@ -41,18 +35,8 @@ from sitl.plant.control_law import (
     SP_PSI,
     control_step,
 )
-from sitl.plant.lockstep import (
-    ST_DISARM_ON_TOUCHDOWN,
-    ST_GROUND_S,
-    ST_MODE,
-    ST_NOISE,
-    ST_ON_GROUND,
-    ST_STEP,
-    ST_TOUCHDOWN_S,
-    _ground_contact,
-)
+from sitl.plant.dynamics import PLANT_GENERIC_X, PLANT_QBALL
 
-PLANT_QBALL, PLANT_GENERIC_X = 0, 1
 N_AIR_NOISE = 3 + vibration.N_AXES  # standard normals per physics step: turbulence, vibration
 
 # Air work vector layout (mutable), shape (N_AIR,).
@@ -66,14 +50,15 @@ A_YAW_REF = A_NOISE_ROW + 1  # generic plant: the rate-limited heading the contr
 N_AIR = A_YAW_REF + 1
 
 # Air fixed vector layout, shape (N_AIR_FIXED,).
-AF_PLANT = 0
-AF_MEAN = 1  # mean wind, paper world frame (3)
-AF_W20 = 4
-AF_MIN_AIRSPEED = 5
-AF_QBALL_DRAG = 6  # xy, z
-AF_VIB_ON = 8
-AF_YAW_RATE = 9  # generic plant: largest heading rate of the setpoint [rad/s]
-AF_GX = 10
+AF_PLANT = 0  # sitl.plant.dynamics.PLANT_*
+AF_AIR_ON = 1  # 1.0: wind, vibration and the Qball's drag are computed (the generic plant, wind)
+AF_MEAN = 2  # mean wind, paper world frame (3)
+AF_W20 = 5
+AF_MIN_AIRSPEED = 6
+AF_QBALL_DRAG = 7  # xy, z
+AF_VIB_ON = 9
+AF_YAW_RATE = 10  # generic plant: largest heading rate of the setpoint [rad/s]
+AF_GX = 11
 AF_GUSTS = AF_GX + generic_x.N_CONSTS
 AF_VIB = AF_GUSTS + 5 * wind.MAX_GUSTS
 N_AIR_FIXED = AF_VIB + 3 * vibration.N_AXES
@@ -111,7 +96,9 @@ def pack_air_fixed(plant, dt_s: float) -> np.ndarray:
     """The fixed air vector for a PlantSpec at a physics step of dt_s."""
     fixed = np.zeros(N_AIR_FIXED)
     spec, air = plant.generic_x, plant.wind
-    fixed[AF_PLANT] = PLANT_GENERIC_X if plant.model == "generic_x" else PLANT_QBALL
+    generic = plant.model == "generic_x"
+    fixed[AF_PLANT] = PLANT_GENERIC_X if generic else PLANT_QBALL
+    fixed[AF_AIR_ON] = 1.0 if generic or air.enabled else 0.0
     north, west = wind.toward_unit_paper(air.from_deg)
     fixed[AF_MEAN : AF_MEAN + 3] = air.speed_m_s * north, air.speed_m_s * west, 0.0
     fixed[AF_W20] = air.turbulence_w20_m_s
@@ -129,53 +116,7 @@ def pack_air_fixed(plant, dt_s: float) -> np.ndarray:
     return fixed
 
 
-@njit(cache=True)
-def qball_drag_body(state, wind_now, drag, force):
-    """Linear drag of the Qball in wind, paper body frame [N], into `force` (3,).
-
-    drag: (xy, z) coefficients [N s/m] on the body-frame air-relative velocity.
-    """
-    rot = np.empty((3, 3))
-    generic_x._rotation(state[6], state[7], state[8], rot)
-    for j in range(3):
-        air = 0.0
-        for i in range(3):
-            air += rot[i, j] * (state[3 + i] - wind_now[i])
-        force[j] = -(drag[1] if j == 2 else drag[0]) * air
-    return rot
-
-
-@njit
-def _derivative(plant, state, cmd, loss, wind_now, qconsts, gconsts, drag):
-    if plant == PLANT_GENERIC_X:
-        return generic_x.state_derivative(state, cmd, loss, wind_now, gconsts)
-    out = qmodel.state_derivative(state, cmd, loss, qconsts)
-    force = np.empty(3)
-    rot = qball_drag_body(state, wind_now, drag, force)
-    for i in range(3):
-        out[3 + i] += (rot[i, 0] * force[0] + rot[i, 1] * force[1] + rot[i, 2] * force[2]) / (
-            qconsts[0]
-        )
-    return out
-
-
-@njit
-def _rk4_inplace(plant, state, cmd, loss, wind_now, qconsts, gconsts, drag, dt_s, scratch):
-    k1 = _derivative(plant, state, cmd, loss, wind_now, qconsts, gconsts, drag)
-    for i in range(N_STATE):
-        scratch[i] = state[i] + 0.5 * dt_s * k1[i]
-    k2 = _derivative(plant, scratch, cmd, loss, wind_now, qconsts, gconsts, drag)
-    for i in range(N_STATE):
-        scratch[i] = state[i] + 0.5 * dt_s * k2[i]
-    k3 = _derivative(plant, scratch, cmd, loss, wind_now, qconsts, gconsts, drag)
-    for i in range(N_STATE):
-        scratch[i] = state[i] + dt_s * k3[i]
-    k4 = _derivative(plant, scratch, cmd, loss, wind_now, qconsts, gconsts, drag)
-    for i in range(N_STATE):
-        state[i] = state[i] + dt_s / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
-
-
-@njit
+@compiled
 def wrench_of_virtual(pwm, cc):
     """(U_z, tau_x, tau_y, tau_z) that the Qball-form mixer's four commands stand for."""
     k, arm, kpsi = cc[CC_K], cc[CC_L], cc[CC_KPSI]
@@ -209,7 +150,7 @@ def hover_state(spec, x_m=0.0, y_m=0.0, z_m=0.0, psi_rad=0.0) -> np.ndarray:
     return state
 
 
-@njit
+@compiled
 def _update_wind(air, air_fixed, noise_row, state, t_s, dt_s, wind_now):
     """Mean + turbulence (in the mean wind's axes) + gusts, into air[A_WIND] and wind_now."""
     mean = air_fixed[AF_MEAN : AF_MEAN + 3]
@@ -221,7 +162,7 @@ def _update_wind(air, air_fixed, noise_row, state, t_s, dt_s, wind_now):
         ux, uy = (mean[0] / speed, mean[1] / speed) if speed > 0.0 else (1.0, 0.0)
         airspeed = 0.0
         for i in range(3):
-            airspeed += (state[3 + i] - mean[i]) ** 2
+            airspeed += (state[IVX + i] - mean[i]) ** 2
         turb = np.empty(3)
         wind.turbulence_step(
             air[A_TURB : A_TURB + wind.N_TURB_STATE],
@@ -247,7 +188,7 @@ def _update_wind(air, air_fixed, noise_row, state, t_s, dt_s, wind_now):
         air[A_WIND + i] = wind_now[i]
 
 
-@njit
+@compiled
 def _slew_heading(air, sp, meas_psi, on_ground, max_step_rad):
     """Move the tracked heading towards the setpoint's by at most max_step_rad; returns the
     setpoint's own heading (put back after the control step).
@@ -267,128 +208,39 @@ def _slew_heading(air, sp, meas_psi, on_ground, max_step_rad):
     return target
 
 
-@njit
-def _rotor_thrust_sum(plant, state, loss, qconsts, gconsts):
-    thrust = 0.0
-    for i in range(4):
-        if plant == PLANT_GENERIC_X:
-            thrust += (1.0 - loss[i]) * generic_x.rotor_thrust(state[IMOTOR + i], gconsts)
-        else:
-            thrust += qconsts[3] * (1.0 - loss[i]) * state[IMOTOR + i]
-    return thrust
-
-
-@njit
-def run_steps_aero(
-    work, fixed, noise_buf, air, air_fixed, air_noise, dt_s, decimation, n_steps
-):  # fmt: skip
-    """lockstep.run_steps with wind, vibration and the generic plant (see the module doc).
-
-    Returns the steps taken: fewer than n_steps when a noise buffer ran out (status ST_NOISE
-    or air[A_NOISE_ROW] at its end): refill that buffer and call again.
-    """
-    state = work[lockstep.W_STATE : lockstep.W_SP]
-    sp = work[lockstep.W_SP : lockstep.W_MEM]
-    mem = work[lockstep.W_MEM : lockstep.W_STATUS]
-    status = work[lockstep.W_STATUS : lockstep.W_PWM]
-    pwm_cmd = work[lockstep.W_PWM : lockstep.W_LOSS]
-    loss = work[lockstep.W_LOSS : lockstep.N_WORK]
-    qconsts = fixed[lockstep.F_CONSTS : lockstep.F_CC]
-    cc = fixed[lockstep.F_CC : lockstep.F_KPOS]
-    k_pos = fixed[lockstep.F_KPOS : lockstep.F_KATT].reshape((4, control_law.N_POS))
-    k_att = fixed[lockstep.F_KATT : lockstep.F_NOISE_STD].reshape((3, control_law.N_ATT))
-    noise_std = fixed[lockstep.F_NOISE_STD : lockstep.N_FIXED]
-    plant = int(air_fixed[AF_PLANT])
-    gconsts = air_fixed[AF_GX:AF_GUSTS]
-    drag = air_fixed[AF_QBALL_DRAG : AF_QBALL_DRAG + 2]
-    vib_coeffs = air_fixed[AF_VIB:N_AIR_FIXED].reshape((vibration.N_AXES, 3))
-    cmd = air[A_CMD : A_CMD + 4]
-    meas = np.empty(12)
-    scratch = np.empty(N_STATE)
-    wind_now = np.empty(3)
-    weight = qconsts[0] * qconsts[1] if plant == PLANT_QBALL else gconsts[0] * gconsts[1]
-    for done in range(n_steps):
-        step = int(status[ST_STEP])
-        air_row = int(air[A_NOISE_ROW])
-        if air_row >= air_noise.shape[0]:
-            return done
-        if step % decimation == 0:
-            row = int(status[ST_NOISE])
-            if row >= noise_buf.shape[0]:
-                return done
-            for j in range(12):
-                meas[j] = state[j] + noise_std[j] * noise_buf[row, j]
-            status[ST_NOISE] = row + 1
-            mode = int(status[ST_MODE])
-            on_ground = status[ST_ON_GROUND] != 0.0
-            if plant == PLANT_GENERIC_X:
-                max_step = air_fixed[AF_YAW_RATE] * dt_s * decimation
-                target_psi = _slew_heading(air, sp, meas[8], on_ground, max_step)
-                slewing = sp[SP_PSI] != target_psi
-                held = (mem[MEM_IPSI], mem[MEM_IPSI_ATT])
-            control_step(
-                meas, sp, mem, mode, on_ground, k_pos, k_att, cc, dt_s * decimation, pwm_cmd
-            )
-            if plant == PLANT_GENERIC_X:
-                sp[SP_PSI] = target_psi
-                if slewing:  # the lag behind a moving heading is no offset to integrate away
-                    mem[MEM_IPSI], mem[MEM_IPSI_ATT] = held
-            if plant == PLANT_QBALL:
-                for i in range(4):
-                    cmd[i] = pwm_cmd[i]
-            elif mode == MODE_DIRECT:  # open loop: the throttles as given, in output order
-                for i in range(4):
-                    cmd[i] = min(max(sp[SP_MOTOR + i], 0.0), 1.0)
-            elif mode == MODE_OFF:
-                for i in range(4):
-                    cmd[i] = 0.0
-            else:
-                u_z, tau_x, tau_y, tau_z = wrench_of_virtual(pwm_cmd, cc)
-                generic_x.allocate(u_z, tau_x, tau_y, tau_z, gconsts, cmd)
-        noise_row = air_noise[air_row]
-        air[A_NOISE_ROW] = air_row + 1
-        _update_wind(air, air_fixed, noise_row, state, step * dt_s, dt_s, wind_now)
-        if air_fixed[AF_VIB_ON] != 0.0:
-            vibration.vibration_step(
-                air[A_VIB : A_VIB + vibration.N_VIB_STATE],
-                vib_coeffs,
-                noise_row[3:N_AIR_NOISE],
-                air[A_VIB_OUT : A_VIB_OUT + vibration.N_AXES],
-            )
-        psi_before = state[IPSI] if status[ST_ON_GROUND] != 0.0 else math.nan
-        _rk4_inplace(plant, state, cmd, loss, wind_now, qconsts, gconsts, drag, dt_s, scratch)
-        on_ground = _ground_contact(state, psi_before)
-        if on_ground:
-            on_ground = _rotor_thrust_sum(plant, state, loss, qconsts, gconsts) <= weight
-        status[ST_ON_GROUND] = 1.0 if on_ground else 0.0
-        status[ST_GROUND_S] = status[ST_GROUND_S] + dt_s if on_ground else 0.0
-        if status[ST_DISARM_ON_TOUCHDOWN] != 0.0 and status[ST_GROUND_S] >= status[ST_TOUCHDOWN_S]:
-            status[ST_MODE] = MODE_OFF
-            status[ST_DISARM_ON_TOUCHDOWN] = 0.0
-        status[ST_STEP] = step + 1
-    return n_steps
-
-
-def _source_fingerprint() -> int:
-    digest = hashlib.sha256()
-    modules = (qmodel, control_law, controller, lockstep, generic_x, wind, vibration)
-    for module in (*modules, sys.modules[__name__]):
-        digest.update(inspect.getsource(module).encode())
-    return int(digest.hexdigest()[:15], 16)
-
-
-@lru_cache(maxsize=1)
-def kernel():
-    """The compiled `run_steps_aero`, cached on disk and keyed on every source it calls (see
-    lockstep.kernel for why)."""
-    fingerprint = _source_fingerprint()
-
-    @njit(cache=True)
-    def step_loop(work, fixed, noise_buf, air, air_fixed, air_noise, dt_s, decimation, n_steps):
-        if fingerprint < 0:  # never true; only ties the cache entry to the sources
-            return -1
-        return run_steps_aero(
-            work, fixed, noise_buf, air, air_fixed, air_noise, dt_s, decimation, n_steps
+@compiled
+def air_step(air, air_fixed, noise_row, state, t_s, dt_s, wind_now):
+    """One physics step of the air: the wind now into air[A_WIND] and `wind_now` (3,), and the
+    vibration (if on) into air[A_VIB_OUT]; `noise_row` (N_AIR_NOISE,) standard normals."""
+    _update_wind(air, air_fixed, noise_row, state, t_s, dt_s, wind_now)
+    if air_fixed[AF_VIB_ON] != 0.0:
+        vibration.vibration_step(
+            air[A_VIB : A_VIB + vibration.N_VIB_STATE],
+            air_fixed[AF_VIB:N_AIR_FIXED].reshape((vibration.N_AXES, 3)),
+            noise_row[3:N_AIR_NOISE],
+            air[A_VIB_OUT : A_VIB_OUT + vibration.N_AXES],
         )
 
-    return step_loop
+
+@compiled
+def generic_control(meas, sp, mem, mode, on_ground, k_pos, k_att, cc, dt_s, max_turn_rad,
+                    pwm_cmd, air, air_fixed, cmd):  # fmt: skip
+    """The generic plant's control update of period `dt_s`: control_step on the heading slewed
+    by at most `max_turn_rad`, then its Qball-form commands `pwm_cmd` turned into the plant's
+    rotor throttles `cmd` (4,)."""
+    target_psi = _slew_heading(air, sp, meas[IPSI], on_ground, max_turn_rad)
+    slewing = sp[SP_PSI] != target_psi
+    held = (mem[MEM_IPSI], mem[MEM_IPSI_ATT])
+    control_step(meas, sp, mem, mode, on_ground, k_pos, k_att, cc, dt_s, pwm_cmd)
+    sp[SP_PSI] = target_psi
+    if slewing:  # the lag behind a moving heading is no offset to integrate away
+        mem[MEM_IPSI], mem[MEM_IPSI_ATT] = held
+    if mode == MODE_DIRECT:  # open loop: the throttles as given, in output order
+        for i in range(4):
+            cmd[i] = min(max(sp[SP_MOTOR + i], 0.0), 1.0)
+    elif mode == MODE_OFF:
+        for i in range(4):
+            cmd[i] = 0.0
+    else:
+        u_z, tau_x, tau_y, tau_z = wrench_of_virtual(pwm_cmd, cc)
+        generic_x.allocate(u_z, tau_x, tau_y, tau_z, air_fixed[AF_GX:AF_GUSTS], cmd)

@@ -20,6 +20,7 @@ from qball_gcs.core import model as qmodel
 from qball_gcs.core.params import VehicleParams
 from sitl.plant import control_law as law
 from sitl.plant import controller as ctl
+from sitl.plant import dynamics
 from sitl.plant import generic_x as gx
 from sitl.plant import lockstep as ls
 from sitl.plant import lockstep_aero as la
@@ -88,7 +89,7 @@ class Simulation:
         self.params = params
         self.plant = PlantSpec() if plant is None else plant
         self._generic = self.plant.model == "generic_x"
-        # Still air on the Qball keeps the original loop: bit for bit what it always did.
+        # In still air the Qball flies without wind, vibration and drag (lockstep_aero.AF_AIR_ON)
         self._aero = self._generic or self.plant.wind.enabled
         self.physics_hz = float(physics_hz)
         self.control_hz = float(control_hz)
@@ -96,22 +97,24 @@ class Simulation:
         self._land_speed_m_s = float(land_speed_m_s)
         self._dt_s = 1.0 / self.physics_hz
         self._decimation = decimation
-        self._kernel = la.kernel() if self._aero else ls.kernel()
         if weights is None:
             generic = self._generic
             weights = la.onboard_weights(self.plant.generic_x) if generic else ctl.LqrWeights()
         self._gains = ctl.design_gains(params, weights, limits or ctl.ControllerLimits())
         self._fixed = ls.pack_fixed(
-            qmodel.model_constants(params), self._gains, self.noise.state_std()
-        )
-        # Named views into the one work vector the compiled loop mutates.
+            qmodel.model_constants(params), self._gains, self.noise.state_std(),
+            la.pack_air_fixed(self.plant, self._dt_s), self._dt_s, decimation,
+        )  # fmt: skip
+        # Named views into the one work vector the compiled loop mutates, and the fixed one.
         self._work = np.zeros(ls.N_WORK)
         self._state = self._work[ls.W_STATE : ls.W_SP]
         self._sp = self._work[ls.W_SP : ls.W_MEM]
         self._mem = self._work[ls.W_MEM : ls.W_STATUS]
         self._status = self._work[ls.W_STATUS : ls.W_PWM]
         self._pwm_cmd = self._work[ls.W_PWM : ls.W_LOSS]
-        self._loss = self._work[ls.W_LOSS : ls.N_WORK]
+        self._loss = self._work[ls.W_LOSS : ls.W_AIR]
+        self._air = self._work[ls.W_AIR : ls.N_WORK]
+        self._air_fixed = self._fixed[ls.F_AIR : ls.N_FIXED]
         self._status[ls.ST_ON_GROUND] = 1.0
         self._status[ls.ST_TOUCHDOWN_S] = touchdown_s
         control_seed, sensor_seed, air_seed = np.random.SeedSequence(seed).spawn(3)
@@ -119,9 +122,7 @@ class Simulation:
         self._sensor_rng = np.random.default_rng(sensor_seed)
         self._sensor_normals = NormalStream(self._sensor_rng)  # the readings' only draws
         self._air_rng = np.random.default_rng(air_seed)
-        self._noise_buf = np.empty((0, 12))
-        self._air = np.zeros(la.N_AIR)
-        self._air_fixed = la.pack_air_fixed(self.plant, self._dt_s)
+        self._noise_buf = np.empty((0, ls.N_NOISE))
         self._air_noise = np.empty((0, la.N_AIR_NOISE))
         self._gconsts = self._air_fixed[la.AF_GX : la.AF_GUSTS]
         self._hover_speed = gx.hover_command(self.plant.generic_x) if self._generic else 1.0
@@ -159,21 +160,13 @@ class Simulation:
 
     def _run(self, n_steps: int) -> None:
         while n_steps > 0:
-            if self._aero:
-                done = self._kernel(
-                    self._work, self._fixed, self._noise_buf, self._air, self._air_fixed,
-                    self._air_noise, self._dt_s, self._decimation, n_steps,
-                )  # fmt: skip
-            else:
-                done = self._kernel(
-                    self._work, self._fixed, self._noise_buf, self._dt_s, self._decimation, n_steps
-                )
+            done = ls.run_steps(self._work, self._fixed, self._noise_buf, self._air_noise, n_steps)
             self._step += done  # mirrors status[ST_STEP] without reading numpy scalars
             n_steps -= done
             if n_steps <= 0:
                 break
             if self._status[ls.ST_NOISE] >= self._noise_buf.shape[0]:
-                self._noise_buf = self._control_rng.standard_normal((_NOISE_ROWS, 12))
+                self._noise_buf = self._control_rng.standard_normal((_NOISE_ROWS, ls.N_NOISE))
                 self._status[ls.ST_NOISE] = 0.0
             if self._aero and self._air[la.A_NOISE_ROW] >= self._air_noise.shape[0]:
                 self._air_noise = self._air_rng.standard_normal((_AIR_NOISE_ROWS, la.N_AIR_NOISE))
@@ -389,7 +382,7 @@ class Simulation:
         else:
             force = specific_force_body(state, self._loss, self.params, False)
             drag = np.empty(3)
-            la.qball_drag_body(state, wind_now, self._air_fixed[la.AF_QBALL_DRAG :], drag)
+            dynamics.qball_drag_body(state, wind_now, self._air_fixed[la.AF_QBALL_DRAG :], drag)
             force = force + drag / self.params.mass_kg
         if not self._generic:
             return self._read(state.tolist(), self._pwm_cmd.tolist(), force.tolist())

@@ -14,7 +14,8 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
+
+from qball_gcs.shared.compiled import compiled
 
 N_AXES = 6  # accel x, y, z then gyro x, y, z
 N_VIB_STATE = 4 * N_AXES  # per axis: x_(k-1), x_(k-2), e_(k-1), e_(k-2)
@@ -47,7 +48,7 @@ def pack(centre_hz, bandwidth_hz, accel_rms_m_s2, gyro_rms_rad_s, dt_s) -> np.nd
     return table
 
 
-@njit(cache=True)
+@compiled
 def vibration_step(state, coeffs, noise6, out):
     """Advance every axis by one physics step; the current values go into out (N_AXES,)."""
     for axis in range(N_AXES):

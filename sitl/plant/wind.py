@@ -22,7 +22,8 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
+
+from qball_gcs.shared.compiled import compiled
 
 FT_PER_M = 1.0 / 0.3048
 MIN_HEIGHT_FT = 10.0
@@ -34,7 +35,7 @@ TS_U, TS_VA, TS_VB, TS_WA, TS_WB = range(5)
 N_TURB_STATE = 5
 
 
-@njit(cache=True)
+@compiled
 def dryden_low_altitude(height_m, w20_m_s):
     """(sigma_u, sigma_v, sigma_w) [m/s] and (L_u, L_v, L_w) [m] at a height above ground."""
     h_ft = max(height_m * FT_PER_M, MIN_HEIGHT_FT)
@@ -46,14 +47,14 @@ def dryden_low_altitude(height_m, w20_m_s):
     return sigma_uv, sigma_uv, sigma_w, length_uv_m, length_uv_m, length_w_m
 
 
-@njit(cache=True)
+@compiled
 def _first_order(x, noise, sigma, tau_s, dt_s):
     """Exact step of a first-order Gauss-Markov process with stationary std sigma."""
     phi = math.exp(-dt_s / tau_s)
     return phi * x + sigma * math.sqrt(1.0 - phi * phi) * noise
 
 
-@njit(cache=True)
+@compiled
 def _second_order(state, ia, ib, noise, sigma, tau_s, dt_s):
     """One step of (1 + sqrt(3) T s) / (1 + T s)^2 on white noise, output std sigma.
 
@@ -69,7 +70,7 @@ def _second_order(state, ia, ib, noise, sigma, tau_s, dt_s):
     return SQRT3 * state[ia] + (1.0 - SQRT3) * state[ib]
 
 
-@njit(cache=True)
+@compiled
 def turbulence_step(state, noise3, height_m, airspeed_m_s, w20_m_s, min_airspeed_m_s, dt_s, out):
     """Advance the Dryden filters by dt_s; writes (u, v, w) [m/s] into `out` (3,)."""
     su, sv, sw, lu, lv, lw = dryden_low_altitude(height_m, w20_m_s)
@@ -80,7 +81,7 @@ def turbulence_step(state, noise3, height_m, airspeed_m_s, w20_m_s, min_airspeed
     out[2] = _second_order(state, TS_WA, TS_WB, noise3[2], sw, lw / speed, dt_s)
 
 
-@njit(cache=True)
+@compiled
 def turbulence_series(noise, height_m, airspeed_m_s, w20_m_s, dt_s):
     """u, v, w (n, 3) from n rows of standard normals, starting from a stationary state."""
     su, sv, sw, _, _, _ = dryden_low_altitude(height_m, w20_m_s)
@@ -92,7 +93,7 @@ def turbulence_series(noise, height_m, airspeed_m_s, w20_m_s, dt_s):
     return out
 
 
-@njit(cache=True)
+@compiled
 def gust_speed(t_s, start_s, amplitude_m_s, duration_s):
     """The 1-cosine gust's speed [m/s] at t_s (zero outside its pulse)."""
     phase = (t_s - start_s) / duration_s

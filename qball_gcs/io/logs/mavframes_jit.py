@@ -9,13 +9,14 @@ in the dialect), BAD (no magic or undefined header flags), SHORT (runs past the 
 from __future__ import annotations
 
 import numpy as np
-from numba import njit
+
+from qball_gcs.shared.compiled import compiled
 
 OK, CRC, UNKNOWN, BAD, SHORT = 0, 1, 2, 3, 4
 BAD_CRC, UNKNOWN_ID, TRUNCATED, GARBAGE_RUNS, GARBAGE_BYTES = range(5)  # counters indices
 
 
-@njit(cache=True)
+@compiled
 def _crc_accumulate(buf, start, stop, crc):
     """MAVLink's X.25 (CRC-16/MCRF4XX) over buf[start:stop], continuing from crc."""
     for i in range(start, stop):
@@ -25,14 +26,14 @@ def _crc_accumulate(buf, start, stop, crc):
     return crc
 
 
-@njit(cache=True)
+@compiled
 def _crc_byte(value, crc):
     tmp = (np.int64(value) ^ (crc & 0xFF)) & 0xFF
     tmp = (tmp ^ (tmp << 4)) & 0xFF
     return ((crc >> 8) ^ (tmp << 8) ^ (tmp << 3) ^ (tmp >> 4)) & 0xFFFF
 
 
-@njit(cache=True)
+@compiled
 def _frame_at(buf, n, pos, extras):
     """(end, status) of a record starting at pos (8-byte timestamp, then the frame)."""
     m = pos + 8
@@ -65,7 +66,7 @@ def _frame_at(buf, n, pos, extras):
     return end, OK
 
 
-@njit(cache=True)
+@compiled
 def _aligned(buf, n, end, extras):
     """A record starts at end: valid, or damaged-but-aligned up to 3 times in a row."""
     for _ in range(4):
@@ -80,14 +81,14 @@ def _aligned(buf, n, end, extras):
     return False
 
 
-@njit(cache=True)
+@compiled
 def _resync(buf, n, pos, looked_like_record, extras, counters):
     """The next record start after a bad one at `pos`, the skipped bytes counted: a window that
     is the whole rest of the buffer."""
     return _resync_window(buf, n, pos + 9, pos, looked_like_record, extras, counters, n, True)[0]
 
 
-@njit(cache=True)
+@compiled
 def scan_chunk(buf, extras, pos, stop, out, count, counters):
     """Scan records beginning before `stop`; returns (next position, frames found so far).
 
@@ -109,7 +110,7 @@ def scan_chunk(buf, extras, pos, stop, out, count, counters):
     return pos, count
 
 
-@njit(cache=True)
+@compiled
 def _resync_window(buf, n, search, garbage_from, looked, extras, counters, stop, final):
     """`_resync` within one window of the file: (next record start, garbage still running).
 
@@ -138,7 +139,7 @@ def _resync_window(buf, n, search, garbage_from, looked, extras, counters, stop,
     return n, False
 
 
-@njit(cache=True)
+@compiled
 def scan_window(buf, extras, stop, final, out, counters, pending):
     """`scan_chunk` over one window of a file read piece by piece; returns (next position in
     buf, frames found). Records starting before `stop` are scanned (all of them when final, buf
@@ -175,7 +176,7 @@ def scan_window(buf, extras, stop, final, out, counters, pending):
     return pos, count
 
 
-@njit(cache=True)
+@compiled
 def _store(buf, pos, end, out, count):
     """One valid record's column of `out` (see scan_chunk)."""
     m = pos + 8
