@@ -6,7 +6,8 @@ update per cycle, on one core. They differ only in how the sigma points go throu
 
   numpy f(x)       the model written with numpy arrays, called by filterpy per sigma point
                    (the plain alternative the ratio is taken against)
-  python f(x)      the shared model's own code uncompiled (rk4_step.py_func), per sigma point
+  python f(x)      the shared model's own code uncompiled (its RK4 step and derivative as the
+                   Python functions numba compiles), per sigma point
   numba f(x)       the shared model compiled, still called by filterpy per sigma point
   qball_gcs        RotorLossEstimator: all sigma points in one compiled call, vectorised
                    sigma-point construction and cross-covariance
@@ -27,6 +28,7 @@ from filterpy.kalman import MerweScaledSigmaPoints, UnscentedKalmanFilter
 from qball_gcs.config.vehicle import load_vehicle_config
 from qball_gcs.core import model
 from qball_gcs.core.ukf import RotorLossEstimator, UkfTuning
+from qball_gcs.shared.rk4 import rk4_stepper
 
 DT_S = 0.01
 
@@ -96,6 +98,16 @@ def make_fx_numpy(params):
     return fx
 
 
+def python_rk4_step(state, pwm, loss, consts, dt_s):
+    """model.rk4_step as plain Python: the shared RK4 and the model's derivative, uncompiled."""
+    out = state.copy()
+    _PYTHON_STEP(out, dt_s, np.empty(16), np.empty((4, 16)), pwm, loss, consts)
+    return out
+
+
+_PYTHON_STEP = rk4_stepper(model.state_derivative_into.py_func).py_func
+
+
 def make_fx_model(params, step):
     consts = model.model_constants(params)
 
@@ -140,8 +152,11 @@ def check_same_model(params) -> None:
     pwm = rng.uniform(0.02, 0.04, 4)
     a = make_fx_numpy(params)(x, DT_S, pwm)
     b = make_fx_model(params, model.rk4_step)(x, DT_S, pwm)
+    c = make_fx_model(params, python_rk4_step)(x, DT_S, pwm)
     if not np.allclose(a, b, rtol=1e-10, atol=1e-12):
         raise SystemExit("numpy model differs from qball_gcs.core.model")
+    if not np.array_equal(b, c):
+        raise SystemExit("the uncompiled model differs from the compiled one")
 
 
 def rate(cycle, seconds):
@@ -165,7 +180,7 @@ def main() -> None:
     check_same_model(params)
     variants = {
         "numpy f(x)": stock_filter(params, make_fx_numpy(params), tuning),
-        "python f(x)": stock_filter(params, make_fx_model(params, model.rk4_step.py_func), tuning),
+        "python f(x)": stock_filter(params, make_fx_model(params, python_rk4_step), tuning),
         "numba f(x)": stock_filter(params, make_fx_model(params, model.rk4_step), tuning),
         "qball_gcs": ours(params, tuning),
     }
