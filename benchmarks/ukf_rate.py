@@ -101,11 +101,16 @@ def make_fx_numpy(params):
 def python_rk4_step(state, pwm, loss, consts, dt_s):
     """model.rk4_step as plain Python: the shared RK4 and the model's derivative, uncompiled."""
     out = state.copy()
-    _PYTHON_STEP(out, dt_s, np.empty(16), np.empty((4, 16)), pwm, loss, consts)
+    _PYTHON_STEP(out, dt_s, np.empty(16), np.empty((4, 16)), (pwm, loss, consts))
     return out
 
 
-_PYTHON_STEP = rk4_stepper(model.state_derivative_into.py_func).py_func
+def _python_derivative(state, inputs, out):
+    pwm, loss, consts = inputs
+    model.state_derivative_into.py_func(state, pwm, loss, consts, out)
+
+
+_PYTHON_STEP = rk4_stepper(_python_derivative, 16).py_func
 
 
 def make_fx_model(params, step):

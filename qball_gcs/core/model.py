@@ -116,16 +116,24 @@ def state_derivative_into(state, pwm_cmd, loss, consts, out):
         out[IMOTOR + i] = omega * (command - state[IMOTOR + i])
 
 
-# One RK4 step of the model in place: rk4_step_into(state, dt_s, stage, slopes, pwm_cmd, loss,
-# consts), stage (N_STATE,) and slopes (4, N_STATE) scratch (see qball_gcs.shared.rk4).
-rk4_step_into = rk4_stepper(state_derivative_into)
+@compiled(inline="always")
+def _derivative_of_inputs(state, inputs, out):
+    """state_derivative_into with the inputs as the shared RK4 hands them: (pwm_cmd, loss,
+    consts)."""
+    pwm_cmd, loss, consts = inputs
+    state_derivative_into(state, pwm_cmd, loss, consts, out)
+
+
+# One RK4 step of the model in place: rk4_step_into(state, dt_s, stage, slopes, (pwm_cmd, loss,
+# consts)), stage (N_STATE,) and slopes (4, N_STATE) scratch (see qball_gcs.shared.rk4).
+rk4_step_into = rk4_stepper(_derivative_of_inputs, N_STATE)
 
 
 @compiled
 def rk4_step(state, pwm_cmd, loss, consts, dt_s):
     """One classical Runge-Kutta step of `dt_s` seconds with the inputs held; a new state."""
     out = state.copy()
-    rk4_step_into(out, dt_s, np.empty(N_STATE), np.empty((4, N_STATE)), pwm_cmd, loss, consts)
+    rk4_step_into(out, dt_s, np.empty(N_STATE), np.empty((4, N_STATE)), (pwm_cmd, loss, consts))
     return out
 
 
@@ -133,7 +141,7 @@ def rk4_step(state, pwm_cmd, loss, consts, dt_s):
 def integrate(state, pwm_cmd, loss, consts, dt_s, n_steps):
     """`n_steps` RK4 steps of `dt_s` with the inputs held; returns the final state (a new array)."""
     out = state.copy()
-    stage, slopes = np.empty(N_STATE), np.empty((4, N_STATE))
+    stage, slopes, inputs = np.empty(N_STATE), np.empty((4, N_STATE)), (pwm_cmd, loss, consts)
     for _ in range(n_steps):
-        rk4_step_into(out, dt_s, stage, slopes, pwm_cmd, loss, consts)
+        rk4_step_into(out, dt_s, stage, slopes, inputs)
     return out

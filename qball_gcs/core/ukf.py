@@ -88,11 +88,11 @@ def propagate_sigmas(sigmas, seg_dt_s, seg_pwm, consts, max_step_s):
         state[:] = sigmas[i, :n]
         loss = sigmas[i, n:]
         for k in range(seg_dt_s.shape[0]):
-            pwm = seg_pwm[k]
+            inputs = (seg_pwm[k], loss, consts)
             n_steps = max(1, int(math.ceil(seg_dt_s[k] / max_step_s - 1e-9)))
             h = seg_dt_s[k] / n_steps
             for _ in range(n_steps):
-                model.rk4_step_into(state, h, stage, slopes, pwm, loss, consts)
+                model.rk4_step_into(state, h, stage, slopes, inputs)
         out[i, n:] = sigmas[i, n:]
     return out
 

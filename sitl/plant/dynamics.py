@@ -1,13 +1,16 @@
-"""The simulated plant's equations of motion: one derivative with switches, one RK4 step of it.
+"""The simulated plant's equations of motion, each stepped by the shared RK4, chosen by switches.
 
-As RotorPy's `Multirotor` computes one state derivative with its aerodynamic terms switched on
-or off, `plant_derivative_into` is the derivative of every plant qball-sitl flies:
-- PLANT_QBALL: the Qball-X4 model of qball_gcs/core/model.py, the very function the estimator
-  integrates; with `in_air` (the plant flies in moving air) plus the linear drag of the Qball
-  on its air-relative velocity (the lab model has none, so still air keeps the model as it is);
+As RotorPy's `Multirotor` is one vehicle with its aerodynamics switched on or off, `plant_step`
+is one RK4 step of whichever plant qball-sitl flies:
+- PLANT_QBALL in still air: the Qball-X4 model of qball_gcs/core/model.py, stepped by the very
+  `rk4_step_into` the estimator integrates it with;
+- PLANT_QBALL with `in_air` (the plant flies in moving air): that model plus the Qball's linear
+  drag on its air-relative velocity (`qball_in_air_into`; the lab model has none);
 - PLANT_GENERIC_X: the generic X quadrotor (sitl/plant/generic_x.py), its drag always on.
-`plant_step` is qball_gcs.shared.rk4's step of it: the plant, the model and the filter share one
-RK4. Paper frame (x forward, y left, z up), the 16-state layout of the model.
+The switch is taken once per step, not in the derivative four times per step: a derivative
+that switched between the plants made the still-air Qball's loop 12 % slower (measured against
+the loop before, in one process, interleaved). Paper frame (x forward, y left, z up), the
+16-state layout of the model.
 """
 
 from __future__ import annotations
@@ -15,7 +18,17 @@ from __future__ import annotations
 import numpy as np
 
 from qball_gcs.core import model as qmodel
-from qball_gcs.core.model import C_GRAVITY, C_MASS, C_THRUST_GAIN, IMOTOR, IPHI, IPSI, ITHETA, IVX
+from qball_gcs.core.model import (
+    C_GRAVITY,
+    C_MASS,
+    C_THRUST_GAIN,
+    IMOTOR,
+    IPHI,
+    IPSI,
+    ITHETA,
+    IVX,
+    N_STATE,
+)
 from qball_gcs.shared.compiled import compiled
 from qball_gcs.shared.rk4 import rk4_stepper
 from sitl.plant import generic_x
@@ -40,28 +53,43 @@ def qball_drag_body(state, wind_now, drag, force):
     return rot
 
 
-@compiled
-def plant_derivative_into(state, plant, in_air, cmd, loss, wind_now, qconsts, gconsts, drag, out):
-    """d state / dt of the plant into `out` (16,): motor commands `cmd` (4,), losses `loss`
-    (4,), the wind now (3,) [m/s, paper world frame]; qconsts: the Qball model's constants
-    (qball_gcs.core.model.model_constants), gconsts: generic_x.pack_constants, drag: the Qball's
-    (xy, z) drag coefficients [N s/m]."""
-    if plant == PLANT_GENERIC_X:
-        generic_x.state_derivative_into(state, cmd, loss, wind_now, gconsts, out)
-        return
+@compiled(inline="always")
+def qball_in_air_into(state, inputs, out):
+    """The Qball model plus its drag: inputs (cmd, loss, wind_now, qconsts, drag)."""
+    cmd, loss, wind_now, qconsts, drag = inputs
     qmodel.state_derivative_into(state, cmd, loss, qconsts, out)
-    if in_air:
-        force = np.empty(3)
-        rot = qball_drag_body(state, wind_now, drag, force)
-        for i in range(3):
-            out[IVX + i] += (
-                rot[i, 0] * force[0] + rot[i, 1] * force[1] + rot[i, 2] * force[2]
-            ) / qconsts[C_MASS]
+    force = np.empty(3)
+    rot = qball_drag_body(state, wind_now, drag, force)
+    for i in range(3):
+        out[IVX + i] += (
+            rot[i, 0] * force[0] + rot[i, 1] * force[1] + rot[i, 2] * force[2]
+        ) / qconsts[C_MASS]
 
 
-# One RK4 step of the plant in place: plant_step(state, dt_s, stage, slopes, plant, in_air, cmd,
-# loss, wind_now, qconsts, gconsts, drag), stage (16,) and slopes (4, 16) scratch.
-plant_step = rk4_stepper(plant_derivative_into)
+@compiled(inline="always")
+def generic_x_into(state, inputs, out):
+    """The generic X plant: inputs (cmd, loss, wind_now, gconsts)."""
+    cmd, loss, wind_now, gconsts = inputs
+    generic_x.state_derivative_into(state, cmd, loss, wind_now, gconsts, out)
+
+
+_qball_in_air_step = rk4_stepper(qball_in_air_into, N_STATE)
+_generic_x_step = rk4_stepper(generic_x_into, N_STATE)
+
+
+@compiled(inline="always")
+def plant_step(state, dt_s, stage, slopes, plant, in_air, cmd, loss, wind_now, qconsts, gconsts,
+               drag):  # fmt: skip
+    """One RK4 step of the plant in place (the shared RK4 of its derivative): motor commands
+    `cmd` (4,), losses `loss` (4,), the wind now (3,) [m/s, paper world frame], the Qball
+    model's constants (qball_gcs.core.model.model_constants), generic_x.pack_constants, the
+    Qball's (xy, z) drag coefficients [N s/m]; stage (16,) and slopes (4, 16) scratch."""
+    if plant == PLANT_GENERIC_X:
+        _generic_x_step(state, dt_s, stage, slopes, (cmd, loss, wind_now, gconsts))
+    elif in_air:
+        _qball_in_air_step(state, dt_s, stage, slopes, (cmd, loss, wind_now, qconsts, drag))
+    else:  # the model as the filter integrates it
+        qmodel.rk4_step_into(state, dt_s, stage, slopes, (cmd, loss, qconsts))
 
 
 @compiled

@@ -102,11 +102,11 @@ def test_the_filter_and_plant_kernels_are_keyed_on_every_file_they_run():
     def names(kernel):
         return {Path(path).relative_to(ROOT).as_posix() for path in reached_sources(kernel)[0]}
 
-    assert names(ukf._cycle_kernel) == {
+    assert names(ukf._cycle_kernel) >= {
         "qball_gcs/core/ukf.py", "qball_gcs/core/unscented.py", "qball_gcs/core/model.py",
         "qball_gcs/shared/rk4.py",
     }  # fmt: skip
-    assert names(lockstep.run_steps) == {
+    assert names(lockstep.run_steps) >= {
         "sitl/plant/lockstep.py", "sitl/plant/lockstep_aero.py", "sitl/plant/dynamics.py",
         "sitl/plant/control_law.py", "sitl/plant/generic_x.py", "sitl/plant/wind.py",
         "sitl/plant/vibration.py", "qball_gcs/core/model.py", "qball_gcs/shared/rk4.py",

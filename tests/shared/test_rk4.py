@@ -22,7 +22,8 @@ B = np.array([0.0, 1.0, 2.0])
 
 
 @njit
-def _linear_into(state, a, b, u, out):
+def _linear_into(state, inputs, out):
+    a, b, u = inputs
     for i in range(state.shape[0]):
         acc = b[i] * u
         for j in range(state.shape[0]):
@@ -30,13 +31,13 @@ def _linear_into(state, a, b, u, out):
         out[i] = acc
 
 
-_linear_step = rk4_stepper(_linear_into)
+_linear_step = rk4_stepper(_linear_into, 3)
 
 
 def _integrate_linear(x0, u, t_s, n_steps):
     state, stage, slopes = x0.copy(), np.empty(3), np.empty((4, 3))
     for _ in range(n_steps):
-        _linear_step(state, t_s / n_steps, stage, slopes, A, B, u)
+        _linear_step(state, t_s / n_steps, stage, slopes, (A, B, u))
     return state
 
 

@@ -19,8 +19,9 @@ N = model.N_STATE
 
 def _plant_step(state, cmd, loss, consts, dt_s, *, in_air=False, wind=(0.0, 0.0, 0.0),
                 drag=(0.0, 0.0)):  # fmt: skip
-    dynamics.plant_step(state, dt_s, np.empty(N), np.empty((4, N)), dynamics.PLANT_QBALL, in_air,
-                        cmd, loss, np.array(wind), consts, np.zeros(1), np.array(drag))  # fmt: skip
+    inputs = (dynamics.PLANT_QBALL, in_air, cmd, loss, np.array(wind), consts, np.zeros(1),
+              np.array(drag))  # fmt: skip
+    dynamics.plant_step(state, dt_s, np.empty(N), np.empty((4, N)), *inputs)
 
 
 def test_the_still_air_plant_steps_as_the_model_bit_for_bit(qball):
@@ -47,10 +48,9 @@ def test_the_qball_drag_in_wind_is_the_linear_drag_on_the_air_relative_velocity(
     state[model.IVX : model.IVZ + 1] = 1.0, -0.5, 0.3
     wind, drag = np.array([3.0, 1.0, -0.4]), np.array([0.3, 0.15])
     cmd, loss = np.full(4, qball.hover_pwm), np.zeros(4)
-    still, moving = np.empty(N), np.empty(N)
-    args = (cmd, loss, wind, consts, np.zeros(1), drag)
-    dynamics.plant_derivative_into(state, dynamics.PLANT_QBALL, False, *args, still)
-    dynamics.plant_derivative_into(state, dynamics.PLANT_QBALL, True, *args, moving)
+    still = model.state_derivative(state, cmd, loss, consts)
+    moving = np.empty(N)
+    dynamics.qball_in_air_into(state, (cmd, loss, wind, consts, drag), moving)
     phi, theta, psi = state[model.IPHI : model.IPSI + 1]
     rot = Rotation.from_euler("ZYX", [psi, theta, phi]).as_matrix()  # body -> world
     air_body = rot.T @ (state[model.IVX : model.IVZ + 1] - wind)
@@ -62,18 +62,43 @@ def test_the_qball_drag_in_wind_is_the_linear_drag_on_the_air_relative_velocity(
     assert np.array_equal(moving[rest], still[rest])  # drag moves nothing but the velocity
 
 
-def test_the_generic_plants_derivative_is_its_own_model():
-    spec = load_vehicle_config("generic_x_sim").plant.generic_x
+def _rk4_by_hand(derivative, state, dt_s):
+    """The classical RK4 as numpy expressions, the order of operations of the shared step."""
+    k1 = derivative(state)
+    k2 = derivative(state + 0.5 * dt_s * k1)
+    k3 = derivative(state + 0.5 * dt_s * k2)
+    k4 = derivative(state + dt_s * k3)
+    return state + dt_s / 6.0 * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+
+
+@pytest.mark.parametrize("plant", ["qball in wind", "generic_x"])
+def test_the_plants_in_moving_air_step_their_own_derivative(qball, plant):
     from sitl.plant import generic_x
 
-    gconsts = generic_x.pack_constants(spec)
-    state = la.hover_state(spec, z_m=1.0, psi_rad=0.5)
-    state[model.IVX] = 0.7
-    cmd, loss, wind = np.array([0.5, 0.45, 0.48, 0.47]), np.array([0.0, 0.2, 0.0, 0.0]), np.ones(3)
-    out = np.empty(N)
-    dynamics.plant_derivative_into(state, dynamics.PLANT_GENERIC_X, True, cmd, loss, wind,
-                                   np.zeros(model.N_CONSTS), gconsts, np.zeros(2), out)  # fmt: skip
-    assert np.array_equal(out, generic_x.state_derivative(state, cmd, loss, wind, gconsts))
+    spec = load_vehicle_config("generic_x_sim").plant.generic_x
+    gconsts, consts = generic_x.pack_constants(spec), model.model_constants(qball)
+    wind, drag = np.array([2.0, -1.0, 0.3]), np.array([0.3, 0.15])
+    if plant == "generic_x":
+        state, kind = la.hover_state(spec, z_m=1.0, psi_rad=0.5), dynamics.PLANT_GENERIC_X
+        cmd = np.array([0.5, 0.45, 0.48, 0.47])
+    else:
+        state, kind = model.hover_state(qball, z_m=1.0, psi_rad=0.5), dynamics.PLANT_QBALL
+        cmd = qball.hover_pwm * np.array([1.02, 1.0, 0.98, 1.0])
+    state[model.IVX], state[model.IP] = 0.7, 0.2
+    loss = np.array([0.0, 0.2, 0.0, 0.0])
+
+    def derivative(x):
+        if plant == "generic_x":
+            return generic_x.state_derivative(x, cmd, loss, wind, gconsts)
+        out = np.empty(N)
+        dynamics.qball_in_air_into(x, (cmd, loss, wind, consts, drag), out)
+        return out
+
+    stepped = state.copy()
+    dynamics.plant_step(stepped, 0.01, np.empty(N), np.empty((4, N)), kind, True, cmd, loss, wind,
+                        consts, gconsts, drag)  # fmt: skip
+    assert np.array_equal(stepped, _rk4_by_hand(derivative, state, 0.01))
+    assert np.max(np.abs(stepped - state)) > 1e-3
 
 
 @pytest.mark.parametrize("config", ["qball_x4", "generic_x_sim"])
