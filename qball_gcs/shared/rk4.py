@@ -4,16 +4,17 @@ plant in every configuration (sitl/plant/lockstep.py).
 
 `rk4_stepper(derivative_into, n_state)` compiles the step for one derivative function
 `derivative_into(state, inputs, out)`, which writes d state / dt into `out` (n_state,) given
-the tuple `inputs` that the caller hands the step. How, and why so (measured on the Qball
-model, ns per step against the step written out by hand for it):
+the tuple `inputs` that the caller hands the step. How, and why so (each measured against the
+step written out by hand, on the Qball-X4 model):
 - the step is made by a factory, not given the derivative as an argument: numba cannot cache a
   function that takes a function as a value (its address is a dynamic global), while a call to
   a function it closes over is an ordinary, cacheable call;
 - the inputs are one tuple, not `*inputs`: numba passes a star-argument tuple through every
   call it is not allowed to inline (star arguments cannot be inlined), which made the plant's
   step with its eight inputs twice as slow as the hand-written one;
-- the step and the derivative adapters are inlined into their caller (inline="always") and the
-  state size is a constant of the step, so the compiled loop is the hand-written one's.
+- the step, the derivative and its tuple adapter are inlined into their caller
+  (inline="always") and the state size is a constant of the step: the filter's predict was
+  20 % slower with the derivative called, as fast as the hand-written one with it inlined.
 The steps are not cached on their own: they are compiled into the cached kernels that call
 them.
 

@@ -160,7 +160,7 @@ def state_derivative(state, cmd, loss, wind, consts):
     return out
 
 
-@compiled
+@compiled(inline="always")  # inlined into the RK4 stages, as the Qball model's
 def state_derivative_into(state, cmd, loss, wind, consts, out):
     """`state_derivative` written into `out` (N_STATE,), as the plant's RK4 stages want it."""
     m, g = consts[G_M], consts[G_G]
