@@ -50,7 +50,7 @@ def record_flight(
     replaced (the tlog writer itself appends). Returns the simulated end time.
     """
     Path(path).unlink(missing_ok=True)
-    ctx = telemetry.TelemetryContext(sim.params, autopilot=None, style=None)
+    ctx = telemetry.TelemetryContext(sim.params, autopilot=None, rules=None)
     link = mavlink.MAVLink(None, srcSystem=1, srcComponent=1)
     sim.arm()
     sim.command_position((0.0, 0.0, -pattern.height_m))

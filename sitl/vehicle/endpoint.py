@@ -1,21 +1,25 @@
 """The vehicle's MAVLink endpoint: decodes what clients send, acknowledges every command, answers
 parameter and message requests, and sends the telemetry streams when they are due.
 
-Flight decisions are the autopilot's (sitl/autopilot.py); this module only speaks MAVLink.
+Flight decisions are the autopilot's (autopilot.py) and its rules' (rules.py): which streams go
+unasked, what an unknown request is answered; this module only speaks MAVLink.
 """
 
 from __future__ import annotations
 
 import math
 import struct
+from typing import TYPE_CHECKING
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from sitl.vehicle import telemetry
-from sitl.vehicle.autopilot import SimulatedAutopilot
 from sitl.vehicle.clock import StreamSchedule
 from sitl.vehicle.link import LinkStats, UdpLink
-from sitl.vehicle.mavconst import ACCEPTED, DENIED, UNSUPPORTED
+from sitl.vehicle.mavconst import ACCEPTED, DENIED
+
+if TYPE_CHECKING:
+    from sitl.vehicle.autopilot import SimulatedAutopilot
 from sitl.vehicle.modes import decode_custom_mode
 from sitl.vehicle.params import ParamError, ParamTable
 from sitl.vehicle.setpoints import decode_attitude_target, decode_position_target
@@ -44,8 +48,9 @@ class Endpoint:
         self.autopilot = autopilot
         self.params = params
         self.ids = (system_id, component_id)
-        self.schedule = StreamSchedule(telemetry.DEFAULT_RATES_HZ)
-        self.ctx = TelemetryContext(autopilot.vehicle, autopilot, autopilot.style)
+        self.rules = autopilot.rules
+        self.schedule = StreamSchedule(self.rules.unasked_rates_hz)
+        self.ctx = TelemetryContext(autopilot.vehicle, autopilot, self.rules)
         self.readings = None
         self.handled = 0
         self._handlers = {
@@ -68,11 +73,13 @@ class Endpoint:
         return total
 
     # ----- outgoing ----------------------------------------------------------------------
+    def _builds(self, msg_id: int) -> bool:
+        return msg_id in telemetry.BUILDERS and msg_id not in self.rules.lacks_messages
+
     def _build(self, msg_id: int):
-        builder = telemetry.BUILDERS.get(msg_id)
-        return (
-            None if builder is None or self.readings is None else builder(self.ctx, self.readings)
-        )
+        if not self._builds(msg_id) or self.readings is None:
+            return None
+        return telemetry.BUILDERS[msg_id](self.ctx, self.readings)
 
     def broadcast(self, message) -> None:
         for link in self.links:
@@ -152,7 +159,8 @@ class Endpoint:
                 else _as_msg_id(p[0])
             )
             reply = None if wanted is None else self._build(wanted)
-            self._ack(link, message, command, ACCEPTED if reply is not None else UNSUPPORTED)
+            result = ACCEPTED if reply is not None else self.rules.request_refusal
+            self._ack(link, message, command, result)
             if reply is not None:
                 link.send(reply)
             return
@@ -172,8 +180,8 @@ class Endpoint:
 
     def _set_interval(self, msg_param: float, interval_param: float) -> int:
         msg_id = _as_msg_id(msg_param)
-        if msg_id not in telemetry.BUILDERS or not math.isfinite(interval_param):
-            return UNSUPPORTED
+        if msg_id is None or not self._builds(msg_id) or not math.isfinite(interval_param):
+            return self.rules.interval_refusal
         if 0 < interval_param < 1000 or interval_param > MAX_INTERVAL_US:  # > 1 kHz, or int32
             return DENIED
         self.schedule.set_interval(msg_id, interval_param, self.autopilot.t_s)
@@ -182,14 +190,14 @@ class Endpoint:
     def _on_set_mode(self, message, link: UdpLink) -> None:
         mode = None
         if message.base_mode & 1:
-            mode = decode_custom_mode(self.autopilot.style, message.custom_mode)
-        result = UNSUPPORTED if mode is None else self.autopilot.request_mode(mode)
+            mode = decode_custom_mode(self.rules.style, message.custom_mode)
+        result = self.autopilot.set_mode_request(message.base_mode, mode)
         self._ack(link, message, mavlink.MAVLINK_MSG_ID_SET_MODE, result)
 
     def _on_position_target(self, message, link: UdpLink) -> None:
         readings = self.autopilot.readings
         target = decode_position_target(
-            self.autopilot.style,
+            self.rules.style,
             message.coordinate_frame,
             message.type_mask,
             (message.x, message.y, message.z),
@@ -199,12 +207,16 @@ class Endpoint:
             readings.position_ned_m,
             readings.attitude_rpy_rad[2],
         )
-        if target is not None:
+        if target is None:
+            self.autopilot.invalid_setpoint()
+        else:
             self.autopilot.position_target(target)
 
     def _on_attitude_target(self, message, link: UdpLink) -> None:
         target = decode_attitude_target(message.type_mask, tuple(message.q), message.thrust)
-        if target is not None:
+        if target is None:
+            self.autopilot.invalid_setpoint()
+        else:
             self.autopilot.attitude_target(target)
 
     # ----- parameters --------------------------------------------------------------------

@@ -23,7 +23,7 @@ from sitl.vehicle.link import LinkStats, UdpLink
 from sitl.vehicle.modes import Style
 from sitl.vehicle.origin import ShiftedOrigin
 from sitl.vehicle.params import ParamTable
-from sitl.vehicle.telemetry import start_up_rates_hz
+from sitl.vehicle.rules import rules_for
 
 MAX_CHUNK_S = 0.01  # the autopilot reacts (and reads setpoints) at least at 100 Hz simulated
 
@@ -62,12 +62,13 @@ class SitlServer:
             self.params.set(name, value)
         if faults is not None:
             sim.schedule_faults(faults)
+        rules = rules_for(options.style, self.params)
         self.autopilot = SimulatedAutopilot(
-            sim, vehicle, options.style, self.params, self.events, options.estimator_ready_s
+            sim, vehicle, rules, self.params, self.events, options.estimator_ready_s
         )
         self.endpoint = Endpoint(links, self.autopilot, self.params, options.system_id)
         if options.estimator_ready_s > 0:
-            for msg_id, hz in start_up_rates_hz(options.style).items():
+            for msg_id, hz in rules.start_up_rates_hz.items():
                 self.endpoint.schedule.set_interval(msg_id, 1e6 / hz, 0.0)
         self.links = links
         self._step_s = 1.0 / options.physics_hz

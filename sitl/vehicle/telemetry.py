@@ -5,25 +5,29 @@ HOME_POSITION place the local frame at a fixed geodetic origin so that map views
 With an estimator start-up delay (autopilot.estimator_ready_s) it reports, until then, what the
 real ones report while their EKF waits: ESTIMATOR_STATUS (PX4) or EKF_STATUS_REPORT (ArduPilot)
 flags without a horizontal position, no pre-arm health bit, GPS_RAW_INT without a fix, and in
-ArduPilot style no LOCAL_POSITION_NED / GLOBAL_POSITION_INT at all.
+ArduPilot style no LOCAL_POSITION_NED / GLOBAL_POSITION_INT at all. Where the autopilots differ
+the builders ask the vehicle's rules (rules.py); which messages go when is the endpoint's.
 """
 
 from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from qball_gcs.core.params import VehicleParams
 from qball_gcs.shared.rotations import quaternion_from_euler
-from sitl.vehicle.autopilot import SimulatedAutopilot
 from sitl.vehicle.clock import time_boot_ms
 from sitl.vehicle.geo import ORIGIN_ALT_M, geodetic_e7_mm
-from sitl.vehicle.modes import Style, base_mode, custom_mode
+from sitl.vehicle.modes import custom_mode
+
+if TYPE_CHECKING:
+    from sitl.vehicle.autopilot import SimulatedAutopilot
+    from sitl.vehicle.rules import AutopilotRules
 
 MAV_TYPE_QUADROTOR = 2
-MAV_STATE_STANDBY, MAV_STATE_ACTIVE = 3, 4
 _SENSORS = (
     mavlink.MAV_SYS_STATUS_SENSOR_3D_GYRO
     | mavlink.MAV_SYS_STATUS_SENSOR_3D_ACCEL
@@ -45,47 +49,28 @@ _CAPABILITIES = (
     | mavlink.MAV_PROTOCOL_CAPABILITY_SET_POSITION_TARGET_LOCAL_NED
     | mavlink.MAV_PROTOCOL_CAPABILITY_PARAM_FLOAT
 )
-# Estimator flags (ESTIMATOR_STATUS and EKF_STATUS_REPORT share the bits) as PX4 SIH sent them.
-ESTIMATOR_FLAGS_WAITING = 0x00E4  # vertical only, constant-position mode
-ESTIMATOR_FLAGS_READY = 0x037F  # attitude, velocity, position (rel + abs), predicted position
-_VERSIONS = {Style.PX4: (1, 15, 0), Style.ARDUPILOT: (4, 5, 0)}
 _UID = 0x51424C4C58340001  # "QBLLX4" + serial 1
-
-# Default rates [Hz] on simulated time; SET_MESSAGE_INTERVAL changes them per message.
-DEFAULT_RATES_HZ = {
-    mavlink.MAVLINK_MSG_ID_HEARTBEAT: 1.0,
-    mavlink.MAVLINK_MSG_ID_SYS_STATUS: 2.0,
-    mavlink.MAVLINK_MSG_ID_EXTENDED_SYS_STATE: 2.0,
-    mavlink.MAVLINK_MSG_ID_LOCAL_POSITION_NED: 50.0,
-    mavlink.MAVLINK_MSG_ID_ATTITUDE: 50.0,
-    mavlink.MAVLINK_MSG_ID_ATTITUDE_QUATERNION: 0.0,
-    mavlink.MAVLINK_MSG_ID_HIGHRES_IMU: 50.0,
-    mavlink.MAVLINK_MSG_ID_SERVO_OUTPUT_RAW: 20.0,
-    mavlink.MAVLINK_MSG_ID_GLOBAL_POSITION_INT: 5.0,
-    mavlink.MAVLINK_MSG_ID_HOME_POSITION: 0.2,
-}
+_GAUSS_NORTH = 0.2  # the magnetometer's horizontal field [gauss], pointing north
 
 
 @dataclass
 class TelemetryContext:
-    """What the builders read besides the sensors."""
+    """What the builders read besides the sensors: the vehicle's parameters and, for all but
+    the four streams of a log without an autopilot (flight_log.py), its autopilot and rules."""
 
     vehicle: VehicleParams
-    autopilot: SimulatedAutopilot
-    style: Style
+    autopilot: SimulatedAutopilot | None
+    rules: AutopilotRules | None
     link_errors: int = 0
 
 
 def heartbeat(ctx: TelemetryContext, readings):
-    ap = ctx.autopilot
+    ap, rules = ctx.autopilot, ctx.rules
+    flags, state = rules.heartbeat_state(ap)
     return mavlink.MAVLink_heartbeat_message(
-        MAV_TYPE_QUADROTOR,
-        ctx.style.mav_autopilot,
-        base_mode(ap.armed),
-        custom_mode(ctx.style, ap.mode),
-        MAV_STATE_ACTIVE if ap.armed else MAV_STATE_STANDBY,
-        3,
-    )
+        MAV_TYPE_QUADROTOR, rules.style.mav_autopilot, flags, custom_mode(rules.style, ap.mode),
+        state, 3,
+    )  # fmt: skip
 
 
 def sys_status(ctx: TelemetryContext, readings):
@@ -98,12 +83,12 @@ def sys_status(ctx: TelemetryContext, readings):
 
 
 def _estimator_flags(ctx: TelemetryContext) -> int:
-    return ESTIMATOR_FLAGS_READY if ctx.autopilot.estimator_ready else ESTIMATOR_FLAGS_WAITING
+    return ctx.rules.estimator_flags(ctx.autopilot.estimator_ready)
 
 
 def _position_held_back(ctx: TelemetryContext) -> bool:
     """ArduCopter sends no local or global position until its EKF uses GPS."""
-    return ctx.style is Style.ARDUPILOT and not ctx.autopilot.estimator_ready
+    return ctx.rules is not None and not ctx.rules.sends_position(ctx.autopilot)
 
 
 def estimator_status(ctx: TelemetryContext, readings):
@@ -164,8 +149,8 @@ def highres_imu(ctx: TelemetryContext, readings):
     ax, ay, az = (float(v) for v in readings.specific_force_frd_m_s2)
     gx, gy, gz = (float(v) for v in readings.body_rates_frd_rad_s)
     yaw = float(readings.attitude_rpy_rad[2])
-    # A horizontal field of 0.2 gauss pointing north, seen in the body frame (level flight).
-    mx, my = 0.2 * math.cos(yaw), -0.2 * math.sin(yaw)
+    # A horizontal field pointing north, seen in the body frame (level flight).
+    mx, my = _GAUSS_NORTH * math.cos(yaw), -_GAUSS_NORTH * math.sin(yaw)
     altitude = ORIGIN_ALT_M - float(readings.position_ned_m[2])
     pressure_hpa = 1013.25 * (1.0 - 2.25577e-5 * altitude) ** 5.25588
     return mavlink.MAVLink_highres_imu_message(
@@ -205,16 +190,12 @@ def home_position(ctx: TelemetryContext, readings):
 
 
 def autopilot_version(ctx: TelemetryContext, readings):
-    major, minor, patch = _VERSIONS[ctx.style]
+    major, minor, patch = ctx.rules.version
     version = major << 24 | minor << 16 | patch << 8 | 255  # 255 = FIRMWARE_VERSION_TYPE_OFFICIAL
-    encoding = (
-        mavlink.MAV_PROTOCOL_CAPABILITY_PARAM_ENCODE_BYTEWISE
-        if ctx.style is Style.PX4
-        else mavlink.MAV_PROTOCOL_CAPABILITY_PARAM_ENCODE_C_CAST
-    )
     return mavlink.MAVLink_autopilot_version_message(
-        _CAPABILITIES | encoding, version, 0, 0, 0, [0] * 8, [0] * 8, [0] * 8, 0, 0, _UID
-    )
+        _CAPABILITIES | ctx.rules.capabilities_extra, version, 0, 0, 0, [0] * 8, [0] * 8, [0] * 8,
+        0, 0, _UID,
+    )  # fmt: skip
 
 
 BUILDERS = {
@@ -233,12 +214,3 @@ BUILDERS = {
     mavlink.MAVLINK_MSG_ID_EKF_STATUS_REPORT: ekf_status_report,
     mavlink.MAVLINK_MSG_ID_GPS_RAW_INT: gps_raw_int,
 }
-
-
-def start_up_rates_hz(style: Style) -> dict[int, float]:
-    """What a vehicle with an estimator start-up delay streams besides the defaults [Hz]."""
-    estimator = (
-        mavlink.MAVLINK_MSG_ID_ESTIMATOR_STATUS if style is Style.PX4
-        else mavlink.MAVLINK_MSG_ID_EKF_STATUS_REPORT
-    )  # fmt: skip
-    return {estimator: 1.0, mavlink.MAVLINK_MSG_ID_GPS_RAW_INT: 1.0}

@@ -9,6 +9,7 @@ import pytest
 
 from qball_gcs.shared.events import EventLog
 from sitl.plant.simulation import Simulation
+from sitl.vehicle.ardupilot_rules import ArduCopterRules
 from sitl.vehicle.autopilot import Readings, SimulatedAutopilot
 from sitl.vehicle.gcs_failsafe import GcsFailsafe, GcsLink, response
 from sitl.vehicle.mavconst import CMD_COMPONENT_ARM_DISARM, CMD_NAV_TAKEOFF
@@ -110,7 +111,8 @@ class Vehicle:
         self.log: list[dict] = []
         events = EventLog(quiet=True)
         events.subscribe(self.log.append)
-        self.ap = SimulatedAutopilot(self.sim, qball, Style.ARDUPILOT, _params(**params), events)
+        table = _params(**params)
+        self.ap = SimulatedAutopilot(self.sim, qball, ArduCopterRules(table), table, events)
         self.texts: list[str] = []
         self.gcs_until_s = gcs_until_s
         self._next_heartbeat_s = 0.0

@@ -153,7 +153,7 @@ def test_servo_output_raw_reports_the_outputs_in_microseconds_in_output_order():
     sim.command_motors(throttles)
     sim.advance(0.01)
     vehicle = la.onboard_params(SPEC)
-    ctx = telemetry.TelemetryContext(vehicle, autopilot=None, style=None)
+    ctx = telemetry.TelemetryContext(vehicle, autopilot=None, rules=None)
     message = telemetry.servo_output_raw(ctx, sim.sensors())
     raw = (message.servo1_raw, message.servo2_raw, message.servo3_raw, message.servo4_raw)
     assert raw == (1410, 1520, 1630, 1740)
