@@ -1,10 +1,12 @@
 """ArduCopter's rules, as qball-sitl imitates ArduCopter (GCS_MAVLink_Copter.cpp, mode.cpp,
-mode_guided.cpp, events.cpp).
+mode_guided.cpp, AP_Arming_Copter.cpp, events.cpp), checked against a real ArduCopter 4.7 SITL.
 
 GUIDED takes setpoints only in GUIDED, and on the ground only after NAV_TAKEOFF (param7 above
-home, in GUIDED and armed); velocity, acceleration and attitude targets expire after
-GUID_TIMEOUT; SET_ATTITUDE_TARGET's thrust is a climb-rate request; arming waits for the
-position estimate; the GCS failsafe (gcs_failsafe.py) and RTL (rtl.py). Simulated seconds.
+home; refused when disarmed, flying or not upwards); velocity, acceleration and attitude targets
+expire after GUID_TIMEOUT; SET_ATTITUDE_TARGET's thrust is a climb-rate request; arming in a
+mode that needs a position waits for the estimate ("Arm: Need Position Estimate"), other modes
+arm without, and armed it refuses to switch into one ("requires position"); refusals answer
+"failed"; the GCS failsafe (gcs_failsafe.py) and RTL (rtl.py). Simulated seconds.
 """
 
 from __future__ import annotations
@@ -23,7 +25,14 @@ from sitl.vehicle.mavconst import (
     SEVERITY_WARNING,
     UNSUPPORTED,
 )
-from sitl.vehicle.modes import FlightMode, Style, base_mode, supports
+from sitl.vehicle.modes import (
+    MAV_MODE_FLAG_CUSTOM_MODE_ENABLED,
+    FlightMode,
+    Style,
+    base_mode,
+    mode_name,
+    supports,
+)
 from sitl.vehicle.params import ParamTable
 from sitl.vehicle.px4_rules import (
     ESTIMATOR_FLAGS_READY,
@@ -37,7 +46,13 @@ from sitl.vehicle.setpoints import PositionTarget
 if TYPE_CHECKING:
     from sitl.vehicle.autopilot import SimulatedAutopilot
 
+CMD_NAV_LOITER_UNLIM, CMD_NAV_RETURN_TO_LAUNCH = 17, 20
 GUID_OPTIONS_USE_THRUST = 8  # bit 3: SET_ATTITUDE_TARGET thrust is thrust, not a climb rate
+# Modes whose requires_GPS() is true: arming in them, or switching to them armed, needs a
+# position estimate.
+_NEEDS_POSITION = frozenset(
+    {FlightMode.OFFBOARD, FlightMode.POSITION, FlightMode.HOLD, FlightMode.RTL}
+)
 _FAILSAFE_MODES = {"RTL": FlightMode.RTL, "LAND": FlightMode.LAND, "BRAKE": FlightMode.HOLD}
 
 
@@ -56,9 +71,9 @@ class ArduCopterRules:
         mavlink.MAVLINK_MSG_ID_EKF_STATUS_REPORT: 1.0,
         mavlink.MAVLINK_MSG_ID_GPS_RAW_INT: 1.0,
     }
-    lacks_messages = frozenset()
-    interval_refusal = UNSUPPORTED
-    request_refusal = UNSUPPORTED  # REQUEST_MESSAGE of a message it does not send
+    lacks_messages = frozenset({mavlink.MAVLINK_MSG_ID_ESTIMATOR_STATUS})  # PX4's
+    interval_refusal = DENIED
+    request_refusal = FAILED  # REQUEST_MESSAGE of a message it does not send
     announces_home = False
 
     def __init__(self, params: ParamTable):
@@ -69,34 +84,52 @@ class ArduCopterRules:
         return vehicle.estimator_ready
 
     def arming_refusal(self, vehicle: SimulatedAutopilot) -> int | None:
-        if vehicle.estimator_ready:
+        if vehicle.estimator_ready or vehicle.mode not in _NEEDS_POSITION:
             return None
-        vehicle.say(SEVERITY_CRITICAL, "PreArm: Need Position Estimate")
+        vehicle.say(SEVERITY_CRITICAL, "Arm: Need Position Estimate")
         return FAILED
 
     def disarm_refusal(self, vehicle: SimulatedAutopilot) -> int:
-        vehicle.say(SEVERITY_WARNING, "Disarming denied: not landed")
-        return DENIED
+        return FAILED  # flying and not forced: refused without a word
 
     def arming_text(self, armed: bool, reason: str) -> str:
-        return "Armed" if armed else f"Disarmed ({reason})"
+        return "Arming motors" if armed else "Disarming motors"
 
     def mode_request(self, vehicle: SimulatedAutopilot, mode: FlightMode) -> int:
-        return ACCEPTED if supports(Style.ARDUPILOT, mode) else UNSUPPORTED
+        """Copter::set_mode: disarmed, any mode; armed, the ones needing a position only with
+        one."""
+        if not supports(Style.ARDUPILOT, mode):
+            return FAILED
+        if vehicle.armed and mode in _NEEDS_POSITION and not vehicle.estimator_ready:
+            name = mode_name(Style.ARDUPILOT, mode)
+            vehicle.say(SEVERITY_WARNING, f"Mode change to {name} failed: requires position")
+            return FAILED
+        return ACCEPTED
 
-    def undecoded_mode_result(self, base_mode: float) -> int:
-        return UNSUPPORTED
+    def undecoded_mode_result(self, vehicle: SimulatedAutopilot, base_mode, number) -> int:
+        """_set_mode_common: an unknown mode number fails; no custom-mode bit is denied."""
+        if not (_finite(base_mode) and int(base_mode) & MAV_MODE_FLAG_CUSTOM_MODE_ENABLED):
+            return DENIED
+        if _finite(number) and number == int(number):
+            vehicle.say(SEVERITY_WARNING, f"No such mode {int(number)}")
+        return FAILED
 
     def takeoff_command(self, vehicle: SimulatedAutopilot, altitude: float) -> int:
-        """NAV_TAKEOFF only in GUIDED, armed; param7 above home."""
+        """Mode::do_user_takeoff: in GUIDED, armed, landed, and upwards (param7 above home)."""
         if vehicle.mode is not FlightMode.OFFBOARD or not vehicle.armed:
             return FAILED
-        if not _finite(altitude) or altitude <= 0.0:
+        if not _finite(altitude):
             return DENIED
+        if not vehicle.takeoff.on_ground or altitude <= 0.0:
+            return FAILED  # "can't takeoff again", "can't takeoff downwards"
         vehicle.start_takeoff(altitude)
         return ACCEPTED
 
     def other_command(self, vehicle: SimulatedAutopilot, command_id: int, p) -> int:
+        if command_id == CMD_NAV_RETURN_TO_LAUNCH:
+            return vehicle.request_mode(FlightMode.RTL)
+        if command_id == CMD_NAV_LOITER_UNLIM:
+            return vehicle.request_mode(FlightMode.POSITION)
         return UNSUPPORTED
 
     # --- setpoints -------------------------------------------------------------------------

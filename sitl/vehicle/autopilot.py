@@ -139,7 +139,8 @@ class SimulatedAutopilot:
         if command_id == CMD_COMPONENT_ARM_DISARM:
             return self._arm_disarm(p[0], p[1])
         if command_id == CMD_DO_SET_MODE:
-            return self.set_mode_request(p[0], decode_set_mode_command(self.rules.style, *p[:3]))
+            mode = decode_set_mode_command(self.rules.style, *p[:3])
+            return self.set_mode_request(p[0], p[1], mode)
         if command_id == CMD_NAV_LAND:
             return self.request_mode(FlightMode.LAND)
         if command_id == CMD_NAV_TAKEOFF:
@@ -148,10 +149,11 @@ class SimulatedAutopilot:
             return self.faults.inject_failure(p[0], p[1], p[2], p[3])
         return self.rules.other_command(self, command_id, p)
 
-    def set_mode_request(self, base_mode: float, mode: FlightMode | None) -> int:
-        """DO_SET_MODE or SET_MODE, decoded to `mode` (None: not understood)."""
+    def set_mode_request(self, base_mode: float, number: float, mode: FlightMode | None) -> int:
+        """DO_SET_MODE or SET_MODE (base mode, custom mode or main mode number), decoded to
+        `mode` (None: not understood)."""
         if mode is None:
-            return self.rules.undecoded_mode_result(base_mode)
+            return self.rules.undecoded_mode_result(self, base_mode, number)
         return self.request_mode(mode)
 
     def _arm_disarm(self, arm: float, force: float) -> int:

@@ -191,7 +191,7 @@ class Endpoint:
         mode = None
         if message.base_mode & 1:
             mode = decode_custom_mode(self.rules.style, message.custom_mode)
-        result = self.autopilot.set_mode_request(message.base_mode, mode)
+        result = self.autopilot.set_mode_request(message.base_mode, message.custom_mode, mode)
         self._ack(link, message, mavlink.MAVLINK_MSG_ID_SET_MODE, result)
 
     def _on_position_target(self, message, link: UdpLink) -> None:

@@ -101,7 +101,7 @@ class Px4Rules:
         self._hold_since_s = None  # the operator decides now, not the offboard-loss timer
         return ACCEPTED
 
-    def undecoded_mode_result(self, base_mode: float) -> int:
+    def undecoded_mode_result(self, vehicle: SimulatedAutopilot, base_mode, number) -> int:
         return UNSUPPORTED
 
     def takeoff_command(self, vehicle: SimulatedAutopilot, altitude: float) -> int:

@@ -14,6 +14,7 @@ from sitl.vehicle.modes import Style
 from sitl.vehicle.server import SitlOptions, SitlServer
 
 GCS_SYSTEM, GCS_COMPONENT = 255, 190
+TICK_S = 0.01
 
 
 class MemoryLink:
@@ -67,11 +68,12 @@ class LockstepVehicle:
         self.link.inbox.append(self._parser.decode(bytearray(frame)))
 
     def command(self, command: int, *params: float) -> int | None:
-        """COMMAND_LONG; its COMMAND_ACK's result (None: no answer)."""
+        """COMMAND_LONG; its COMMAND_ACK's result (None: no answer). Runs a tick (10 ms) for
+        what the vehicle says about it to go out too."""
         p = [*params, *([0.0] * (7 - len(params)))]
         start = len(self.link.sent)
         self.send(mavlink.MAVLink_command_long_message(1, 1, command, 0, *p))
-        self.run(0.0)
+        self.run(TICK_S)
         acks = [m for _, m in self.link.sent[start:] if m.get_type() == "COMMAND_ACK"
                 and m.command == command]  # fmt: skip
         return acks[0].result if acks else None
@@ -100,8 +102,9 @@ class LockstepVehicle:
 
     # --- out -------------------------------------------------------------------------------
     def sent(self, kind: str | None = None, since_s: float = -math.inf) -> list:
+        """What the vehicle sent after simulated time since_s."""
         return [m for t, m in self.link.sent
-                if t >= since_s and (kind is None or m.get_type() == kind)]  # fmt: skip
+                if t > since_s and (kind is None or m.get_type() == kind)]  # fmt: skip
 
     def texts(self, since_s: float = -math.inf) -> list[str]:
         return [m.text for m in self.sent("STATUSTEXT", since_s)]
@@ -111,7 +114,7 @@ class LockstepVehicle:
         start_s = self.sim.t_s
         self.run(seconds)
         counts: dict[str, int] = {}
-        for message in self.sent(since_s=start_s + 1e-9):
+        for message in self.sent(since_s=start_s):
             counts[message.get_type()] = counts.get(message.get_type(), 0) + 1
         return {kind: count / seconds for kind, count in counts.items()}
 
