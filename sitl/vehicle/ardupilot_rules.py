@@ -27,20 +27,14 @@ from sitl.vehicle.mavconst import (
 )
 from sitl.vehicle.modes import (
     MAV_MODE_FLAG_CUSTOM_MODE_ENABLED,
+    MAV_MODE_FLAG_SAFETY_ARMED,
     FlightMode,
     Style,
-    base_mode,
     mode_name,
     supports,
 )
 from sitl.vehicle.params import ParamTable
-from sitl.vehicle.px4_rules import (
-    ESTIMATOR_FLAGS_READY,
-    ESTIMATOR_FLAGS_WAITING,
-    MAV_STATE_ACTIVE,
-    MAV_STATE_STANDBY,
-    UNASKED_RATES_HZ,
-)
+from sitl.vehicle.px4_rules import UNASKED_RATES_HZ
 from sitl.vehicle.setpoints import PositionTarget
 
 if TYPE_CHECKING:
@@ -53,6 +47,21 @@ GUID_OPTIONS_USE_THRUST = 8  # bit 3: SET_ATTITUDE_TARGET thrust is thrust, not 
 _NEEDS_POSITION = frozenset(
     {FlightMode.OFFBOARD, FlightMode.POSITION, FlightMode.HOLD, FlightMode.RTL}
 )
+# ... and those that run the horizontal position controller, armed or not (HEARTBEAT's
+# GUIDED_ENABLED bit: 89 in GUIDED disarmed, 217 armed, 81 in STABILIZE).
+_POSITION_CONTROLLED = _NEEDS_POSITION | {FlightMode.LAND}
+# GCS_MAVLINK_Copter::base_mode: STABILIZE_ENABLED and MANUAL_INPUT_ENABLED always.
+_BASE_MODE = (
+    MAV_MODE_FLAG_CUSTOM_MODE_ENABLED
+    | mavlink.MAV_MODE_FLAG_STABILIZE_ENABLED
+    | mavlink.MAV_MODE_FLAG_MANUAL_INPUT_ENABLED
+)
+MAV_STATE_STANDBY, MAV_STATE_ACTIVE, MAV_STATE_CRITICAL = 3, 4, 5
+# EKF_STATUS_REPORT flags of ArduCopter 4.7 SITL: attitude, velocity and vertical position in
+# constant-position mode while it waits for GPS; then the horizontal position (relative,
+# absolute) and the predicted ones too.
+EKF_FLAGS_WAITING = 0x00A7
+EKF_FLAGS_READY = 0x033F
 _FAILSAFE_MODES = {"RTL": FlightMode.RTL, "LAND": FlightMode.LAND, "BRAKE": FlightMode.HOLD}
 
 
@@ -65,7 +74,7 @@ class ArduCopterRules:
     position_setpoints_lift_off = True
     setpoints_end_takeoff = True  # a target in GUIDED replaces the take-off's
     version = (4, 5, 0)
-    capabilities_extra = mavlink.MAV_PROTOCOL_CAPABILITY_PARAM_ENCODE_C_CAST
+    capabilities_extra = 0  # no parameter-encoding bit (4.7 sets none; it casts)
     unasked_rates_hz = UNASKED_RATES_HZ
     start_up_rates_hz = {
         mavlink.MAVLINK_MSG_ID_EKF_STATUS_REPORT: 1.0,
@@ -204,11 +213,20 @@ class ArduCopterRules:
 
     # --- on the link -----------------------------------------------------------------------
     def heartbeat_state(self, vehicle: SimulatedAutopilot) -> tuple[int, int]:
-        armed = vehicle.armed
-        return base_mode(armed), MAV_STATE_ACTIVE if armed else MAV_STATE_STANDBY
+        """(base_mode, system_status) as GCS_MAVLINK_Copter: GUIDED_ENABLED while the position
+        controller runs; CRITICAL in a failsafe, STANDBY on the ground, else ACTIVE."""
+        flags = _BASE_MODE
+        if vehicle.armed:
+            flags |= MAV_MODE_FLAG_SAFETY_ARMED
+        if vehicle.mode in _POSITION_CONTROLLED:
+            flags |= mavlink.MAV_MODE_FLAG_GUIDED_ENABLED
+        if self.gcs_failsafe.active:
+            return flags, MAV_STATE_CRITICAL
+        on_ground = not vehicle.armed or vehicle.takeoff.on_ground
+        return flags, MAV_STATE_STANDBY if on_ground else MAV_STATE_ACTIVE
 
     def estimator_flags(self, ready: bool) -> int:
-        return ESTIMATOR_FLAGS_READY if ready else ESTIMATOR_FLAGS_WAITING
+        return EKF_FLAGS_READY if ready else EKF_FLAGS_WAITING
 
     def sends_position(self, vehicle: SimulatedAutopilot) -> bool:
         return vehicle.estimator_ready  # no local or global position until the EKF uses GPS
