@@ -6,7 +6,9 @@ home; refused when disarmed, flying or not upwards); velocity, acceleration and 
 expire after GUID_TIMEOUT; SET_ATTITUDE_TARGET's thrust is a climb-rate request; arming in a
 mode that needs a position waits for the estimate ("Arm: Need Position Estimate"), other modes
 arm without, and armed it refuses to switch into one ("requires position"); refusals answer
-"failed"; the GCS failsafe (gcs_failsafe.py) and RTL (rtl.py). Simulated seconds.
+"failed"; the GCS failsafe (gcs_failsafe.py) and RTL (rtl.py); only HEARTBEAT is sent unasked
+(and HOME_POSITION when home is set), REQUEST_DATA_STREAM and SET_MESSAGE_INTERVAL start the
+rest. Simulated seconds.
 """
 
 from __future__ import annotations
@@ -34,7 +36,6 @@ from sitl.vehicle.modes import (
     supports,
 )
 from sitl.vehicle.params import ParamTable
-from sitl.vehicle.px4_rules import UNASKED_RATES_HZ
 from sitl.vehicle.setpoints import PositionTarget
 
 if TYPE_CHECKING:
@@ -62,6 +63,22 @@ MAV_STATE_STANDBY, MAV_STATE_ACTIVE, MAV_STATE_CRITICAL = 3, 4, 5
 # absolute) and the predicted ones too.
 EKF_FLAGS_WAITING = 0x00A7
 EKF_FLAGS_READY = 0x033F
+_M = mavlink
+# REQUEST_DATA_STREAM groups (ArduCopter's STREAM_*_msgs), of the messages qball-sitl builds.
+# EXTENDED_SYS_STATE, HIGHRES_IMU and HOME_POSITION are in none: SET_MESSAGE_INTERVAL only.
+DATA_STREAMS = {
+    _M.MAV_DATA_STREAM_RAW_SENSORS: (_M.MAVLINK_MSG_ID_RAW_IMU,),
+    _M.MAV_DATA_STREAM_EXTENDED_STATUS: (
+        _M.MAVLINK_MSG_ID_SYS_STATUS, _M.MAVLINK_MSG_ID_GPS_RAW_INT,
+    ),
+    _M.MAV_DATA_STREAM_RC_CHANNELS: (_M.MAVLINK_MSG_ID_SERVO_OUTPUT_RAW,),
+    _M.MAV_DATA_STREAM_POSITION: (
+        _M.MAVLINK_MSG_ID_GLOBAL_POSITION_INT, _M.MAVLINK_MSG_ID_LOCAL_POSITION_NED,
+    ),
+    _M.MAV_DATA_STREAM_EXTRA1: (_M.MAVLINK_MSG_ID_ATTITUDE,),
+    _M.MAV_DATA_STREAM_EXTRA2: (_M.MAVLINK_MSG_ID_VFR_HUD,),
+    _M.MAV_DATA_STREAM_EXTRA3: (_M.MAVLINK_MSG_ID_EKF_STATUS_REPORT,),
+}  # fmt: skip
 _FAILSAFE_MODES = {"RTL": FlightMode.RTL, "LAND": FlightMode.LAND, "BRAKE": FlightMode.HOLD}
 
 
@@ -75,15 +92,12 @@ class ArduCopterRules:
     setpoints_end_takeoff = True  # a target in GUIDED replaces the take-off's
     version = (4, 5, 0)
     capabilities_extra = 0  # no parameter-encoding bit (4.7 sets none; it casts)
-    unasked_rates_hz = UNASKED_RATES_HZ
-    start_up_rates_hz = {
-        mavlink.MAVLINK_MSG_ID_EKF_STATUS_REPORT: 1.0,
-        mavlink.MAVLINK_MSG_ID_GPS_RAW_INT: 1.0,
-    }
+    unasked_rates_hz = {mavlink.MAVLINK_MSG_ID_HEARTBEAT: 1.0}  # the rest only when asked
+    start_up_rates_hz: dict[int, float] = {}
     lacks_messages = frozenset({mavlink.MAVLINK_MSG_ID_ESTIMATOR_STATUS})  # PX4's
     interval_refusal = DENIED
     request_refusal = FAILED  # REQUEST_MESSAGE of a message it does not send
-    announces_home = False
+    announces_home = True  # HOME_POSITION whenever home is set (boot, arming)
 
     def __init__(self, params: ParamTable):
         self.gcs_failsafe = GcsFailsafe(params)
@@ -232,4 +246,7 @@ class ArduCopterRules:
         return vehicle.estimator_ready  # no local or global position until the EKF uses GPS
 
     def data_stream(self, stream_id: int) -> tuple[int, ...]:
-        return ()
+        """The messages of a REQUEST_DATA_STREAM group (MAV_DATA_STREAM_ALL: every group)."""
+        if stream_id == mavlink.MAV_DATA_STREAM_ALL:
+            return tuple(msg_id for group in DATA_STREAMS.values() for msg_id in group)
+        return DATA_STREAMS.get(stream_id, ())

@@ -76,6 +76,7 @@ class SimulatedAutopilot:
         self.readings = Readings((0.0, 0.0, 0.0), (0.0, 0.0, 0.0), (0.0, 0.0, 0.0))
         self.home_ned_m = (0.0, 0.0, 0.0)
         self.home_set = False
+        self.home_sets = 0  # how often home was set (at the first tick, at each arming)
         self.takeoff = Takeoff()
         self.last_setpoint_t_s = -math.inf
         self.target: PositionTarget | None = None
@@ -166,7 +167,7 @@ class SimulatedAutopilot:
             if refusal is not None:
                 return refusal
             self.sim.arm()
-            self.home_ned_m, self.home_set = self.readings.position_ned_m, True
+            self._set_home(self.readings.position_ned_m)
             self._set_armed(True, "command")
             self._landed_since_s = self.t_s
             self._engage(self.mode)
@@ -179,6 +180,10 @@ class SimulatedAutopilot:
             self.disarm("command")
             return ACCEPTED
         return DENIED
+
+    def _set_home(self, position_ned_m) -> None:
+        self.home_ned_m, self.home_set = position_ned_m, True
+        self.home_sets += 1
 
     def disarm(self, reason: str) -> None:
         self.sim.disarm()
@@ -325,7 +330,7 @@ class SimulatedAutopilot:
         """Advance the autopilot's own logic to the simulation's current time."""
         self.readings = readings
         if not self.home_set:
-            self.home_ned_m, self.home_set = readings.position_ned_m, True
+            self._set_home(readings.position_ned_m)
         self.takeoff.observe(self.sim.landed)
         t_s = self.t_s
         self.faults.report_scheduled()

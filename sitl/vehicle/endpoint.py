@@ -2,7 +2,8 @@
 parameter and message requests, and sends the telemetry streams when they are due.
 
 Flight decisions are the autopilot's (autopilot.py) and its rules' (rules.py): which streams go
-unasked, what an unknown request is answered; this module only speaks MAVLink.
+unasked, what REQUEST_DATA_STREAM starts, what an unknown request is answered; this module only
+speaks MAVLink.
 """
 
 from __future__ import annotations
@@ -28,7 +29,8 @@ from sitl.vehicle.telemetry import TelemetryContext
 CMD_SET_MESSAGE_INTERVAL, CMD_GET_MESSAGE_INTERVAL = 511, 510
 CMD_REQUEST_MESSAGE, CMD_REQUEST_AUTOPILOT_CAPABILITIES = 512, 520
 MAX_INTERVAL_US = 2**31 - 1  # MESSAGE_INTERVAL.interval_us is an int32
-_IGNORED = frozenset({"HEARTBEAT", "REQUEST_DATA_STREAM", "MANUAL_CONTROL", "RADIO_STATUS"})
+_IGNORED = frozenset({"HEARTBEAT", "MANUAL_CONTROL", "RADIO_STATUS"})
+MAX_STREAM_RATE_HZ = 50  # REQUEST_DATA_STREAM rates above are cut to this (as ArduPilot)
 # What ArduPilot counts as the ground station being there (GCS_Common: sysid_mygcs_seen).
 _GCS_PRESENCE = frozenset({"HEARTBEAT", "MANUAL_CONTROL", "RC_CHANNELS_OVERRIDE"})
 
@@ -53,12 +55,14 @@ class Endpoint:
         self.ctx = TelemetryContext(autopilot.vehicle, autopilot, self.rules)
         self.readings = None
         self.handled = 0
+        self._homes_announced = 0  # the autopilot's home_sets already sent (announces_home)
         self._handlers = {
             "COMMAND_LONG": self._on_command_long,
             "COMMAND_INT": self._on_command_int,
             "SET_MODE": self._on_set_mode,
             "SET_POSITION_TARGET_LOCAL_NED": self._on_position_target,
             "SET_ATTITUDE_TARGET": self._on_attitude_target,
+            "REQUEST_DATA_STREAM": self._on_request_data_stream,
             "PARAM_REQUEST_LIST": self._on_param_request_list,
             "PARAM_REQUEST_READ": self._on_param_request_read,
             "PARAM_SET": self._on_param_set,
@@ -94,9 +98,17 @@ class Endpoint:
             message = self._build(msg_id)
             if message is not None:
                 self.broadcast(message)
+        self._announce_home()
         while self.autopilot.statustexts:
             severity, text = self.autopilot.statustexts.popleft()
             self.broadcast(mavlink.MAVLink_statustext_message(severity, text.encode(), 0, 0))
+
+    def _announce_home(self) -> None:
+        """ArduPilot sends HOME_POSITION whenever home is set (at boot, at arming)."""
+        if not self.rules.announces_home or self.autopilot.home_sets == self._homes_announced:
+            return
+        self._homes_announced = self.autopilot.home_sets
+        self.broadcast(self._build(mavlink.MAVLINK_MSG_ID_HOME_POSITION))
 
     # ----- incoming ----------------------------------------------------------------------
     def poll(self) -> int:
@@ -193,6 +205,16 @@ class Endpoint:
             mode = decode_custom_mode(self.rules.style, message.custom_mode)
         result = self.autopilot.set_mode_request(message.base_mode, message.custom_mode, mode)
         self._ack(link, message, mavlink.MAVLINK_MSG_ID_SET_MODE, result)
+
+    def _on_request_data_stream(self, message, link: UdpLink) -> None:
+        """ArduPilot's stream groups: start one, or all (id 0), at a rate (0 stops), or stop it;
+        the group's messages take that rate whatever SET_MESSAGE_INTERVAL gave them before."""
+        if message.start_stop not in (0, 1):
+            return
+        hz = min(message.req_message_rate, MAX_STREAM_RATE_HZ) if message.start_stop else 0
+        interval_us = 1e6 / hz if hz > 0 else -1
+        for msg_id in self.rules.data_stream(message.req_stream_id):
+            self.schedule.set_interval(msg_id, interval_us, self.autopilot.t_s)
 
     def _on_position_target(self, message, link: UdpLink) -> None:
         readings = self.autopilot.readings

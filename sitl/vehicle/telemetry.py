@@ -51,6 +51,7 @@ _CAPABILITIES = (
 )
 _UID = 0x51424C4C58340001  # "QBLLX4" + serial 1
 _GAUSS_NORTH = 0.2  # the magnetometer's horizontal field [gauss], pointing north
+STANDARD_GRAVITY_M_S2 = 9.80665  # what a milli-g is of
 
 
 @dataclass
@@ -189,6 +190,34 @@ def home_position(ctx: TelemetryContext, readings):
     )
 
 
+def _int16(value: float) -> int:
+    return min(32767, max(-32768, int(round(value))))
+
+
+def raw_imu(ctx: TelemetryContext, readings):
+    """ArduPilot's RAW_IMU: accelerations in mG (of standard gravity), rates in mrad/s, the
+    field in mgauss (FRD), 25 degC."""
+    ax, ay, az = (_int16(float(v) / STANDARD_GRAVITY_M_S2 * 1000.0)
+                  for v in readings.specific_force_frd_m_s2)  # fmt: skip
+    gx, gy, gz = (_int16(float(v) * 1000.0) for v in readings.body_rates_frd_rad_s)
+    yaw = float(readings.attitude_rpy_rad[2])
+    mx, my = _int16(_GAUSS_NORTH * 1e3 * math.cos(yaw)), _int16(-_GAUSS_NORTH * 1e3 * math.sin(yaw))
+    return mavlink.MAVLink_raw_imu_message(
+        int(readings.t_s * 1e6), ax, ay, az, gx, gy, gz, mx, my, 450, 0, 2500
+    )
+
+
+def vfr_hud(ctx: TelemetryContext, readings):
+    """Ground speed as air speed (still air), heading [deg], throttle [%], AMSL altitude [m]."""
+    vn, ve, vd = (float(v) for v in readings.velocity_ned_m_s)
+    heading = int(round(math.degrees(float(readings.attitude_rpy_rad[2])))) % 360
+    pwm = [float(v) for v in readings.motor_pwm_cmd]
+    throttle = int(round(100.0 * sum(pwm) / len(pwm) / ctx.vehicle.pwm_saturation))
+    altitude = ORIGIN_ALT_M - float(readings.position_ned_m[2])
+    speed = math.hypot(vn, ve)
+    return mavlink.MAVLink_vfr_hud_message(speed, speed, heading, throttle, altitude, -vd)
+
+
 def autopilot_version(ctx: TelemetryContext, readings):
     major, minor, patch = ctx.rules.version
     version = major << 24 | minor << 16 | patch << 8 | 255  # 255 = FIRMWARE_VERSION_TYPE_OFFICIAL
@@ -213,4 +242,6 @@ BUILDERS = {
     mavlink.MAVLINK_MSG_ID_ESTIMATOR_STATUS: estimator_status,
     mavlink.MAVLINK_MSG_ID_EKF_STATUS_REPORT: ekf_status_report,
     mavlink.MAVLINK_MSG_ID_GPS_RAW_INT: gps_raw_int,
+    mavlink.MAVLINK_MSG_ID_RAW_IMU: raw_imu,
+    mavlink.MAVLINK_MSG_ID_VFR_HUD: vfr_hud,
 }
