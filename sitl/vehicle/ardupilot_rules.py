@@ -166,12 +166,14 @@ class ArduCopterRules:
         """Dropped."""
 
     def collective_thrust(self, vehicle: SimulatedAutopilot, target) -> float:
-        """SET_ATTITUDE_TARGET thrust: a climb-rate request (0.5 holds) unless GUID_OPTIONS
-        says thrust."""
+        """SET_ATTITUDE_TARGET thrust: a climb-rate request (0.5 holds; 1 climbs at
+        WPNAV_SPEED_UP, 0 descends at WPNAV_SPEED_DN) unless GUID_OPTIONS says thrust."""
         params = vehicle.params
         if int(params.get("GUID_OPTIONS")) & GUID_OPTIONS_USE_THRUST:
             return target.thrust
-        climb_cmd = (target.thrust - 0.5) * 2.0 * params.get("PILOT_SPEED_UP") / 100.0
+        offset = target.thrust - 0.5
+        speed_cm_s = params.get("WPNAV_SPEED_UP" if offset > 0 else "WPNAV_SPEED_DN")
+        climb_cmd = offset * 2.0 * speed_cm_s / 100.0
         climb = -vehicle.readings.velocity_ned_m_s[2]
         hover = vehicle.vehicle.hover_pwm / vehicle.vehicle.pwm_saturation
         tilt = max(0.5, math.cos(target.roll_rad) * math.cos(target.pitch_rad))

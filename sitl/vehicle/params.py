@@ -1,8 +1,10 @@
 """The vehicle's parameter table and its two wire encodings.
 
 PX4 sends integer parameters with their 4 bytes reinterpreted as a float (bytewise encoding);
-ArduPilot casts them to float. Both use PARAM_VALUE.param_type to say what the value really is.
-Parameters whose name starts with SIM_ belong to the simulator, the rest imitate the autopilot.
+ArduPilot casts them to float. Both use PARAM_VALUE.param_type to say what the value really is
+(ArduPilot's own types: INT8, INT16, INT32, REAL32, as a 4.7 SITL reports them).
+Parameters whose name starts with SIM_ belong to the simulator, the rest imitate the autopilot;
+FRAME_* and SERVOn_FUNCTION describe the plant's motors (frame.py) and cannot be changed.
 """
 
 from __future__ import annotations
@@ -14,7 +16,7 @@ from dataclasses import dataclass
 
 from sitl.vehicle.modes import Style
 
-MAV_PARAM_TYPE_INT32 = 6
+MAV_PARAM_TYPE_INT8, MAV_PARAM_TYPE_INT16, MAV_PARAM_TYPE_INT32 = 2, 4, 6
 MAV_PARAM_TYPE_REAL32 = 9
 
 
@@ -26,14 +28,23 @@ class ParamSpec:
     minimum: float
     maximum: float
     description: str
+    param_type: int  # PARAM_VALUE.param_type
 
 
 def _f(name, default, lo, hi, text) -> ParamSpec:
-    return ParamSpec(name, float(default), False, lo, hi, text)
+    return ParamSpec(name, float(default), False, lo, hi, text, MAV_PARAM_TYPE_REAL32)
 
 
-def _i(name, default, lo, hi, text) -> ParamSpec:
-    return ParamSpec(name, int(default), True, lo, hi, text)
+def _i(name, default, lo, hi, text, param_type=MAV_PARAM_TYPE_INT32) -> ParamSpec:
+    return ParamSpec(name, int(default), True, lo, hi, text, param_type)
+
+
+def _i8(name, default, lo, hi, text) -> ParamSpec:
+    return _i(name, default, lo, hi, text, MAV_PARAM_TYPE_INT8)
+
+
+def _i16(name, default, lo, hi, text) -> ParamSpec:
+    return _i(name, default, lo, hi, text, MAV_PARAM_TYPE_INT16)
 
 
 _COMMON = (
@@ -54,21 +65,31 @@ _PX4 = (
 _ARDUPILOT = (
     _f("GUID_TIMEOUT", 3.0, 0.1, 5.0, "GUIDED velocity/acceleration target expiry [s]"),
     _i("GUID_OPTIONS", 0, 0, 65535, "bit 3 (8): SET_ATTITUDE_TARGET thrust is thrust, not climb"),
-    _i("DISARM_DELAY", 10, 0, 127, "disarm if armed and on the ground for [s]"),
-    _f("PILOT_SPEED_UP", 250.0, 50.0, 500.0, "climb rate at thrust 1 in climb-rate mode [cm/s]"),
-    _i("SYSID_THISMAV", 1, 1, 255, "MAVLink system id (read only)"),
+    _i8("DISARM_DELAY", 10, 0, 127, "disarm if armed and on the ground for [s]"),
+    # SET_ATTITUDE_TARGET's climb-rate thrust: 1 climbs at WPNAV_SPEED_UP, 0 sinks at _DN.
+    _f("WPNAV_SPEED_UP", 250.0, 10.0, 1000.0, "climb rate at thrust 1 in climb-rate mode [cm/s]"),
+    _f("WPNAV_SPEED_DN", 150.0, 10.0, 500.0, "descent rate at thrust 0 in climb-rate mode [cm/s]"),
+    _i16("SYSID_THISMAV", 1, 1, 255, "MAVLink system id (read only)"),
     # GCS failsafe (ArduCopter events.cpp): no heartbeat from SYSID_MYGCS for FS_GCS_TIMEOUT.
-    _i("FS_GCS_ENABLE", 0, 0, 7, "GCS failsafe: 0 off, 1/2/3/6 RTL, 4/5 Land, 7 Brake"),
+    _i8("FS_GCS_ENABLE", 0, 0, 7, "GCS failsafe: 0 off, 1/2/3/6 RTL, 4/5 Land, 7 Brake"),
     _f("FS_GCS_TIMEOUT", 5.0, 2.0, 120.0, "GCS heartbeat loss before the GCS failsafe [s]"),
-    _i("SYSID_MYGCS", 255, 1, 255, "the GCS's system id: its heartbeats (any component) count"),
+    _i16("SYSID_MYGCS", 255, 1, 255, "the GCS's system id: its heartbeats (any component) count"),
     _i("FS_OPTIONS", 16, 0, 63, "8: continue landing, 16: continue in STABILIZE / LOITER"),
     # RTL (ArduCopter mode_rtl.cpp): climb to RTL_ALT (less near home: the cone), home, land.
     _i("RTL_ALT", 1500, 30, 300000, "RTL return altitude above home, at least [cm]"),
     _f("RTL_CONE_SLOPE", 3.0, 0.0, 10.0, "RTL climbs at most slope x distance home (0: off)"),
     _i("RTL_LOIT_TIME", 5000, 0, 60000, "RTL hover over home before descending [ms]"),
-)
+    # The plant's motors (frame.py; set at start from the plant, read only).
+    _i8("FRAME_CLASS", 1, 0, 15, "1: quad (read only)"),
+    _i8("FRAME_TYPE", 0, 0, 18, "0: plus, 1: X (read only)"),
+    *(_i16(f"SERVO{n}_FUNCTION", 32 + n, 0, 200, f"output {n} drives motor (value - 32), read only")
+      for n in range(1, 5)),
+)  # fmt: skip
 
-READ_ONLY = frozenset({"SIM_SPEEDUP", "MAV_SYS_ID", "SYSID_THISMAV"})
+READ_ONLY = frozenset(
+    {"SIM_SPEEDUP", "MAV_SYS_ID", "SYSID_THISMAV", "FRAME_CLASS", "FRAME_TYPE"}
+    | {f"SERVO{n}_FUNCTION" for n in range(1, 5)}
+)
 
 
 class ParamError(ValueError):
@@ -145,8 +166,11 @@ class ParamTable:
         return value
 
     def wire(self, name: str) -> tuple[float, int]:
+        """(param_value, param_type) for PARAM_VALUE; integers in INT32's encoding, typed as
+        the autopilot types the parameter."""
         spec = self.spec(name)
-        return encode_wire(self.style, self._values[name], spec.is_int)
+        value, _ = encode_wire(self.style, self._values[name], spec.is_int)
+        return value, spec.param_type
 
     def set_from_wire(self, name: str, wire_value: float) -> float:
         spec = self.spec(name)
