@@ -2,8 +2,9 @@
 mode_guided.cpp, AP_Arming_Copter.cpp, events.cpp), checked against a real ArduCopter 4.7 SITL.
 
 GUIDED takes setpoints only in GUIDED, and on the ground only after NAV_TAKEOFF (param7 above
-home; refused when disarmed, flying or not upwards); velocity, acceleration and attitude targets
-expire after GUID_TIMEOUT; SET_ATTITUDE_TARGET's thrust is a climb-rate request; arming in a
+home; refused when disarmed, flying or not upwards); entering GUIDED, or a setpoint it cannot
+use, holds the vehicle where it is; velocity, acceleration and attitude targets expire after
+GUID_TIMEOUT; SET_ATTITUDE_TARGET's thrust is a climb-rate request; arming in a
 mode that needs a position waits for the estimate ("Arm: Need Position Estimate"), other modes
 arm without, and armed it refuses to switch into one ("requires position"); refusals answer
 "failed"; the GCS failsafe (gcs_failsafe.py) and RTL (rtl.py); only HEARTBEAT is sent unasked
@@ -88,8 +89,9 @@ def _finite(value) -> bool:
 
 class ArduCopterRules:
     style = Style.ARDUPILOT
-    position_setpoints_lift_off = True
+    position_setpoints_lift_off = False  # landed, GUIDED flies no target until NAV_TAKEOFF
     setpoints_end_takeoff = True  # a target in GUIDED replaces the take-off's
+    offboard_entry_holds = True  # GUIDED's init: hold where it is
     version = (4, 5, 0)
     capabilities_extra = 0  # no parameter-encoding bit (4.7 sets none; it casts)
     unasked_rates_hz = {mavlink.MAVLINK_MSG_ID_HEARTBEAT: 1.0}  # the rest only when asked
@@ -163,7 +165,13 @@ class ArduCopterRules:
         return not (isinstance(target, PositionTarget) and vehicle.takeoff.on_ground)
 
     def invalid_setpoint(self, vehicle: SimulatedAutopilot) -> None:
-        """Dropped."""
+        """mode_guided.init(true): a target it cannot use stops the vehicle where it is."""
+        if vehicle.mode is not FlightMode.OFFBOARD or not vehicle.armed:
+            return
+        if vehicle.takeoff.on_ground:
+            return
+        vehicle.takeoff.end(vehicle.sim.landed)
+        vehicle.hold_here()
 
     def collective_thrust(self, vehicle: SimulatedAutopilot, target) -> float:
         """SET_ATTITUDE_TARGET thrust: a climb-rate request (0.5 holds; 1 climbs at

@@ -249,7 +249,8 @@ class SimulatedAutopilot:
     def _apply_target(self, dt_s: float) -> None:
         """Hand the current target to the simulation (dt_s > 0: a tick, for moving targets)."""
         target = self.target
-        if target is None:
+        on_the_ground = self.takeoff.on_ground and not self.rules.position_setpoints_lift_off
+        if target is None or on_the_ground:  # ArduCopter: on the ground, only a take-off lifts
             self.sim.command_hold()
         elif target.position_ned_m is not None:
             self.sim.command_position(
@@ -278,6 +279,10 @@ class SimulatedAutopilot:
         self.mode = mode
         if changed:
             self.events.emit_at("mode", self.t_s, mode=self.name_of(mode))
+        if changed and mode is FlightMode.OFFBOARD and self.rules.offboard_entry_holds:
+            # ArduCopter's GUIDED starts holding where it is, not at an old target
+            self.target = PositionTarget(self.readings.position_ned_m, None, None, None)
+            self.attitude = self._accel_vel = None
         if self._armed:
             self._engage(mode)
 

@@ -59,6 +59,7 @@ class Px4Rules:
     style = Style.PX4
     position_setpoints_lift_off = True
     setpoints_end_takeoff = False  # a setpoint waits for OFFBOARD; AUTO.TAKEOFF flies on
+    offboard_entry_holds = False  # OFFBOARD flies the setpoints streamed before the switch
     version = (1, 15, 0)
     capabilities_extra = mavlink.MAV_PROTOCOL_CAPABILITY_PARAM_ENCODE_BYTEWISE
     unasked_rates_hz = UNASKED_RATES_HZ

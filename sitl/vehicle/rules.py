@@ -24,10 +24,11 @@ if TYPE_CHECKING:
 
 class AutopilotRules(Protocol):
     style: Style  # the wire encodings (modes.py, params.py, setpoints.py)
-    # An offboard position setpoint above a vehicle on the ground lifts it off (PX4), or is held
-    # back until a take-off (ArduCopter GUIDED).
+    # An offboard position setpoint above a vehicle on the ground lifts it off (PX4), or waits
+    # for a take-off (ArduCopter GUIDED: not flown, and no reason not to auto-disarm).
     position_setpoints_lift_off: bool
     setpoints_end_takeoff: bool  # a new setpoint ends an autopilot take-off
+    offboard_entry_holds: bool  # entering OFFBOARD / GUIDED holds, forgetting old setpoints
     # On the link: AUTOPILOT_VERSION's version and capability bits beyond the shared ones;
     # the streams sent unasked, and while the estimator starts up [Hz by message id]; the
     # messages of the other autopilot it lacks; the answers to an interval or a message it
