@@ -8,8 +8,8 @@ GUID_TIMEOUT; SET_ATTITUDE_TARGET's thrust is a climb-rate request; arming in a
 mode that needs a position waits for the estimate ("Arm: Need Position Estimate"), other modes
 arm without, and armed it refuses to switch into one ("requires position"); refusals answer
 "failed"; the GCS failsafe (gcs_failsafe.py) and RTL (rtl.py); only HEARTBEAT is sent unasked
-(and HOME_POSITION when home is set), REQUEST_DATA_STREAM and SET_MESSAGE_INTERVAL start the
-rest. Simulated seconds.
+(and HOME_POSITION when home is set, HEARTBEAT at once when the mode changes), REQUEST_DATA_STREAM
+and SET_MESSAGE_INTERVAL start the rest. Simulated seconds.
 """
 
 from __future__ import annotations
@@ -99,7 +99,7 @@ class ArduCopterRules:
     lacks_messages = frozenset({mavlink.MAVLINK_MSG_ID_ESTIMATOR_STATUS})  # PX4's
     interval_refusal = DENIED
     request_refusal = FAILED  # REQUEST_MESSAGE of a message it does not send
-    announces_home = True  # HOME_POSITION whenever home is set (boot, arming)
+    announces_changes = True  # HOME_POSITION when home is set, HEARTBEAT when the mode changes
 
     def __init__(self, params: ParamTable):
         self.gcs_failsafe = GcsFailsafe(params)
@@ -246,8 +246,8 @@ class ArduCopterRules:
             flags |= mavlink.MAV_MODE_FLAG_GUIDED_ENABLED
         if self.gcs_failsafe.active:
             return flags, MAV_STATE_CRITICAL
-        on_ground = not vehicle.armed or vehicle.takeoff.on_ground
-        return flags, MAV_STATE_STANDBY if on_ground else MAV_STATE_ACTIVE
+        landed = not vehicle.armed or vehicle.sim.landed  # land_complete, until it lifts off
+        return flags, MAV_STATE_STANDBY if landed else MAV_STATE_ACTIVE
 
     def estimator_flags(self, ready: bool) -> int:
         return EKF_FLAGS_READY if ready else EKF_FLAGS_WAITING

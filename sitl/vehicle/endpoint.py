@@ -55,7 +55,8 @@ class Endpoint:
         self.ctx = TelemetryContext(autopilot.vehicle, autopilot, self.rules)
         self.readings = None
         self.handled = 0
-        self._homes_announced = 0  # the autopilot's home_sets already sent (announces_home)
+        self._homes_announced = 0  # the autopilot's home_sets already sent (announces_changes)
+        self._mode_announced = autopilot.mode
         self._handlers = {
             "COMMAND_LONG": self._on_command_long,
             "COMMAND_INT": self._on_command_int,
@@ -98,17 +99,21 @@ class Endpoint:
             message = self._build(msg_id)
             if message is not None:
                 self.broadcast(message)
-        self._announce_home()
+        if self.rules.announces_changes:
+            self._announce_changes()
         while self.autopilot.statustexts:
             severity, text = self.autopilot.statustexts.popleft()
             self.broadcast(mavlink.MAVLink_statustext_message(severity, text.encode(), 0, 0))
 
-    def _announce_home(self) -> None:
-        """ArduPilot sends HOME_POSITION whenever home is set (at boot, at arming)."""
-        if not self.rules.announces_home or self.autopilot.home_sets == self._homes_announced:
-            return
-        self._homes_announced = self.autopilot.home_sets
-        self.broadcast(self._build(mavlink.MAVLINK_MSG_ID_HOME_POSITION))
+    def _announce_changes(self) -> None:
+        """ArduPilot sends HOME_POSITION whenever home is set (at boot, at arming) and HEARTBEAT
+        as soon as the mode changes."""
+        if self.autopilot.home_sets != self._homes_announced:
+            self._homes_announced = self.autopilot.home_sets
+            self.broadcast(self._build(mavlink.MAVLINK_MSG_ID_HOME_POSITION))
+        if self.autopilot.mode is not self._mode_announced:
+            self._mode_announced = self.autopilot.mode
+            self.broadcast(self._build(mavlink.MAVLINK_MSG_ID_HEARTBEAT))
 
     # ----- incoming ----------------------------------------------------------------------
     def poll(self) -> int:

@@ -67,7 +67,7 @@ class Px4Rules:
     lacks_messages = frozenset()
     interval_refusal = UNSUPPORTED
     request_refusal = UNSUPPORTED  # REQUEST_MESSAGE of a message it does not send
-    announces_home = False  # it streams HOME_POSITION instead
+    announces_changes = False  # it streams HOME_POSITION and HEARTBEAT
 
     def __init__(self) -> None:
         self._hold_since_s: float | None = None  # offboard lost: holding since, then land

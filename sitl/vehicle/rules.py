@@ -32,8 +32,8 @@ class AutopilotRules(Protocol):
     # On the link: AUTOPILOT_VERSION's version and capability bits beyond the shared ones;
     # the streams sent unasked, and while the estimator starts up [Hz by message id]; the
     # messages of the other autopilot it lacks; the answers to an interval or a message it
-    # cannot send;
-    # whether it sends HOME_POSITION when home is set.
+    # cannot send; whether it sends HOME_POSITION when home is set and HEARTBEAT when the mode
+    # changes, between the streamed ones.
     version: tuple[int, int, int]
     capabilities_extra: int
     unasked_rates_hz: dict[int, float]
@@ -41,7 +41,7 @@ class AutopilotRules(Protocol):
     lacks_messages: frozenset[int]
     interval_refusal: int
     request_refusal: int
-    announces_home: bool
+    announces_changes: bool
 
     # --- arming, modes and commands: MAV_RESULT values; a refusal says why where theirs do ---
     def prearm_ok(self, vehicle: SimulatedAutopilot) -> bool: ...

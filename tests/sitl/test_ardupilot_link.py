@@ -61,3 +61,16 @@ def test_autopilot_version_capabilities(qball, style, encoding):
     assert version.capabilities & both == encoding  # ArduCopter 4.7 sets neither
     assert version.capabilities & mavlink.MAV_PROTOCOL_CAPABILITY_MAVLINK2
     assert version.uid >> 16 == 0x51424C4C5834  # "QBLLX4": qball-gcs knows qball-sitl by it
+
+
+@pytest.mark.parametrize("style, at_once", [(Style.ARDUPILOT, True), (Style.PX4, False)])
+def test_a_mode_change_is_told_at_once_as_arducopter_does(qball, style, at_once):
+    v = LockstepVehicle(qball, style)
+    v.run(0.3)  # between two of the 1 Hz heartbeats
+    t_s = v.sim.t_s
+    number = 9 if style is Style.ARDUPILOT else 4  # LAND; PX4's AUTO (.LOITER)
+    assert v.command(176, 1, number, 3) == 0
+    told = v.sent("HEARTBEAT", since_s=t_s)
+    assert bool(told) is at_once
+    if at_once:
+        assert told[0].custom_mode == 9
