@@ -1,4 +1,5 @@
-"""The plant's motors as ArduCopter describes a frame: FRAME_CLASS, FRAME_TYPE, SERVOn_FUNCTION.
+"""The plant's motors as ArduCopter describes them: FRAME_CLASS, FRAME_TYPE, SERVOn_FUNCTION,
+and the ESC pulse range MOT_PWM_MIN / MOT_PWM_MAX.
 
 A client reads these to know which output drives which motor (ArduPilot's AP_MotorsMatrix
 tables: quad + motor 1 right, 2 left, 3 front, 4 back; quad X 1 front right, 2 back left,
@@ -30,6 +31,15 @@ class ArduCopterFrame:
         for output, motor in enumerate(self.output_motors, start=1):
             values[f"SERVO{output}_FUNCTION"] = MOTOR1_FUNCTION - 1 + motor
         return values
+
+
+def esc_params(vehicle) -> dict[str, float]:
+    """MOT_PWM_MIN / MAX: the pulse widths [us] of zero and full throttle (VehicleParams.esc)."""
+    esc = vehicle.esc
+    return {
+        "MOT_PWM_MIN": round(esc.pwm_us_at_zero),
+        "MOT_PWM_MAX": round(esc.pwm_us_at_saturation),
+    }
 
 
 def plant_frame(plant) -> ArduCopterFrame:

@@ -80,14 +80,17 @@ _ARDUPILOT = (
     _f("RTL_CONE_SLOPE", 3.0, 0.0, 10.0, "RTL climbs at most slope x distance home (0: off)"),
     _i("RTL_LOIT_TIME", 5000, 0, 60000, "RTL hover over home before descending [ms]"),
     # The plant's motors (frame.py; set at start from the plant, read only).
+    _i16("MOT_PWM_MIN", 1000, 0, 2200, "ESC pulse at zero throttle [us] (read only)"),
+    _i16("MOT_PWM_MAX", 2000, 0, 2200, "ESC pulse at full throttle [us] (read only)"),
     _i8("FRAME_CLASS", 1, 0, 15, "1: quad (read only)"),
     _i8("FRAME_TYPE", 0, 0, 18, "0: plus, 1: X (read only)"),
     *(_i16(f"SERVO{n}_FUNCTION", 32 + n, 0, 200, f"output {n} drives motor (value - 32), read only")
       for n in range(1, 5)),
 )  # fmt: skip
 
+_PLANT = ("FRAME_CLASS", "FRAME_TYPE", "MOT_PWM_MIN", "MOT_PWM_MAX")
 READ_ONLY = frozenset(
-    {"SIM_SPEEDUP", "MAV_SYS_ID", "SYSID_THISMAV", "FRAME_CLASS", "FRAME_TYPE"}
+    {"SIM_SPEEDUP", "MAV_SYS_ID", "SYSID_THISMAV", *_PLANT}
     | {f"SERVO{n}_FUNCTION" for n in range(1, 5)}
 )
 

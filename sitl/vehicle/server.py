@@ -19,7 +19,7 @@ from sitl.plant.faults import FaultSchedule
 from sitl.vehicle.autopilot import Readings, SimulatedAutopilot
 from sitl.vehicle.clock import PacedClock
 from sitl.vehicle.endpoint import Endpoint
-from sitl.vehicle.frame import plant_frame
+from sitl.vehicle.frame import esc_params, plant_frame
 from sitl.vehicle.link import LinkStats, UdpLink
 from sitl.vehicle.modes import Style
 from sitl.vehicle.origin import ShiftedOrigin
@@ -59,8 +59,8 @@ class SitlServer:
         self.events = events or EventLog(quiet=True)
         self.params = ParamTable(options.style)
         self.params.set("SIM_SPEEDUP", options.speedup, force=True)
-        for name, value in plant_frame(sim.plant).params().items():
-            if name in self.params:  # the autopilots that describe their frame so
+        for name, value in {**plant_frame(sim.plant).params(), **esc_params(vehicle)}.items():
+            if name in self.params:  # the autopilots that describe their motors so
                 self.params.set(name, value, force=True)
         for name, value in options.params:  # ParamError for a name or value it does not take
             self.params.set(name, value)

@@ -110,3 +110,13 @@ def test_attitude_thrust_is_a_climb_rate_at_wpnav_speeds(qball, thrust, climb_m_
         v.run(0.05)
     climb = -v.sim.sensors().velocity_ned_m_s[2]
     assert climb == pytest.approx(climb_m_s, abs=0.25)
+
+
+def test_the_esc_range_is_the_vehicles(qball):
+    v = LockstepVehicle(qball, Style.ARDUPILOT)
+    low, high = qball.esc.pwm_us_at_zero, qball.esc.pwm_us_at_saturation
+    assert _param(v, "MOT_PWM_MIN") == (low, INT16) and _param(v, "MOT_PWM_MAX") == (high, INT16)
+    v.run(0.5)
+    assert v.command(511, mavlink.MAVLINK_MSG_ID_SERVO_OUTPUT_RAW, 1e5) == 0
+    v.run(0.5)
+    assert v.latest("SERVO_OUTPUT_RAW").servo1_raw == pytest.approx(low, abs=1)  # disarmed
