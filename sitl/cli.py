@@ -48,7 +48,8 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--config", default="qball_x4", help="vehicle preset or TOML file")
     parser.add_argument(
         "--style", choices=[s.value for s in Style], default=Style.PX4.value,
-        help="autopilot to behave as: PX4 (OFFBOARD) or ArduCopter (GUIDED)",
+        help="autopilot to behave as: PX4 (OFFBOARD; streams its telemetry unasked) or ArduCopter "
+        "(GUIDED; only HEARTBEAT until asked with REQUEST_DATA_STREAM or SET_MESSAGE_INTERVAL)",
     )  # fmt: skip
     parser.add_argument(
         "--speedup", type=positive_float, default=1.0, help="simulated s per wall s"
@@ -66,7 +67,9 @@ def build_parser() -> argparse.ArgumentParser:
         "--estimator-delay", type=float, default=0.0, metavar="S",
         help="the position estimate becomes valid S simulated seconds after start, as a real "
         "vehicle's GPS / EKF: until then arming is refused (PX4: temporarily rejected, "
-        "'Preflight Fail'), the estimator flags say why and, ArduPilot style, no position is sent",
+        "'Preflight Fail'; ArduPilot, in the modes that need a position such as GUIDED: failed, "
+        "'Arm: Need Position Estimate'), the estimator flags say why and, ArduPilot style, no "
+        "position is sent",
     )  # fmt: skip
     parser.add_argument(
         "--home-ned", type=_ned_triple, default=(0.0, 0.0, 0.0), metavar="N,E,D",

@@ -35,7 +35,7 @@ from sitl.vehicle.mavconst import (
 from sitl.vehicle.modes import FlightMode, decode_set_mode_command, mode_name
 from sitl.vehicle.params import ParamTable
 from sitl.vehicle.rtl import ReturnToLaunch, RtlPhase
-from sitl.vehicle.setpoints import AttitudeTarget, PositionTarget
+from sitl.vehicle.setpoints import AttitudeTarget, PositionTarget, fly_target
 from sitl.vehicle.takeoff import Takeoff
 
 FORCE_MAGIC = 21196  # param2 of COMPONENT_ARM_DISARM that forces it
@@ -248,24 +248,11 @@ class SimulatedAutopilot:
 
     def _apply_target(self, dt_s: float) -> None:
         """Hand the current target to the simulation (dt_s > 0: a tick, for moving targets)."""
-        target = self.target
         on_the_ground = self.takeoff.on_ground and not self.rules.position_setpoints_lift_off
-        if target is None or on_the_ground:  # ArduCopter: on the ground, only a take-off lifts
+        if self.target is None or on_the_ground:  # ArduCopter: landed, only a take-off lifts
             self.sim.command_hold()
-        elif target.position_ned_m is not None:
-            self.sim.command_position(
-                target.position_ned_m,
-                target.velocity_ned_m_s,
-                target.accel_ned_m_s2,
-                target.yaw_rad,
-            )
-        elif target.velocity_ned_m_s is not None:
-            if dt_s == 0.0:  # the simulation moves its own setpoint with the velocity
-                self.sim.command_velocity(target.velocity_ned_m_s, target.yaw_rad)
-        else:  # acceleration only: integrate it into a velocity
-            for axis in range(3):
-                self._accel_vel[axis] += target.accel_ned_m_s2[axis] * dt_s
-            self.sim.command_velocity(tuple(self._accel_vel), target.yaw_rad)
+        else:
+            fly_target(self.sim, self.target, self._accel_vel, dt_s)
 
     def _apply_attitude(self) -> None:
         target = self.attitude

@@ -1,5 +1,6 @@
 """Offboard / guided setpoints: which SET_POSITION_TARGET_LOCAL_NED and SET_ATTITUDE_TARGET
-messages each autopilot style accepts, and what they ask for (world NED, body FRD).
+messages each autopilot style accepts, what they ask for (world NED, body FRD), and the plant
+command a position target becomes.
 
 type_mask bits, set = ignore: 0-2 position, 3-5 velocity, 6-8 acceleration, 9 force,
 10 yaw, 11 yaw rate. Accepted combinations:
@@ -106,6 +107,22 @@ def decode_position_target(
         tuple(accel) if has_acc else None,
         yaw_rad if use_yaw else None,
     )
+
+
+def fly_target(sim, target: PositionTarget, accel_vel: list[float] | None, dt_s: float) -> None:
+    """Command the simulation to fly `target` (dt_s > 0: a tick, for moving targets). An
+    acceleration-only target is integrated into `accel_vel`, the velocity commanded so far."""
+    if target.position_ned_m is not None:
+        sim.command_position(
+            target.position_ned_m, target.velocity_ned_m_s, target.accel_ned_m_s2, target.yaw_rad
+        )
+    elif target.velocity_ned_m_s is not None:
+        if dt_s == 0.0:  # the simulation moves its own setpoint with the velocity
+            sim.command_velocity(target.velocity_ned_m_s, target.yaw_rad)
+    else:
+        for axis in range(3):
+            accel_vel[axis] += target.accel_ned_m_s2[axis] * dt_s
+        sim.command_velocity(tuple(accel_vel), target.yaw_rad)
 
 
 _IGNORE_THRUST, _IGNORE_ATTITUDE = 0x40, 0x80
