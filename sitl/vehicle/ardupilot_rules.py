@@ -145,7 +145,7 @@ class ArduCopterRules:
             return FAILED
         if not _finite(altitude):
             return DENIED
-        if not vehicle.takeoff.on_ground or altitude <= 0.0:
+        if not vehicle.sim.landed or altitude <= 0.0:  # land_complete: until it lifts off
             return FAILED  # "can't takeoff again", "can't takeoff downwards"
         vehicle.start_takeoff(altitude)
         return ACCEPTED
