@@ -35,7 +35,7 @@ MAV_RESULT_ACCEPTED = 0
 MAV_RESULT_TEMPORARILY_REJECTED = 1
 MAV_RESULT_IN_PROGRESS = 5
 MAV_AUTOPILOT_INVALID = 8
-MAV_LANDED_STATE_ON_GROUND = 1
+MAV_LANDED_STATE_ON_GROUND, MAV_LANDED_STATE_IN_AIR, MAV_LANDED_STATE_TAKEOFF = 1, 2, 3
 AUTOPILOT_VERSION_ID = 148
 HOME_POSITION_ID = 242
 _READINESS_KINDS = frozenset(
@@ -69,9 +69,10 @@ class VehicleError(Exception):
 class CommandRefused(VehicleError):
     """A COMMAND_ACK with a result other than accepted / in progress."""
 
-    def __init__(self, message: str, result: int):
+    def __init__(self, message: str, result: int, attempt: int = 0):
         super().__init__(message)
         self.result = result
+        self.attempt = attempt  # 0: the first try; more: a resend after no answer came
 
 
 @dataclass(frozen=True)
@@ -226,7 +227,9 @@ class Vehicle:
                 return
             if result is not None:
                 raise CommandRefused(
-                    f"command {command_id} refused by the vehicle (result {result})", result
+                    f"command {command_id} refused by the vehicle (result {result})",
+                    result,
+                    attempt,
                 )
         raise VehicleError(f"command {command_id}: no acknowledgement after {retries} tries")
 
@@ -303,9 +306,18 @@ class Vehicle:
         self.wait_for(lambda: not self._armed, 3.0, "the vehicle to report disarmed")
 
     def takeoff(self, altitude_m: float) -> None:
-        """ArduPilot GUIDED: climb to altitude_m above home (param7)."""
+        """ArduPilot GUIDED: climb to altitude_m above home (param7). ArduCopter refuses a
+        NAV_TAKEOFF once it has left the ground ("can't takeoff again"), so a resend after a
+        lost answer is refused while the first is flown: taking off or in the air, that is
+        success."""
         nan = math.nan if self.identity.autopilot is Autopilot.PX4 else 0.0
-        self.command(MAV_CMD_NAV_TAKEOFF, 0.0, 0.0, 0.0, nan, nan, nan, altitude_m)
+        try:
+            self.command(MAV_CMD_NAV_TAKEOFF, 0.0, 0.0, 0.0, nan, nan, nan, altitude_m)
+        except CommandRefused as exc:
+            flying = (MAV_LANDED_STATE_IN_AIR, MAV_LANDED_STATE_TAKEOFF)
+            with self._lock:
+                if exc.attempt == 0 or self._landed_state not in flying:
+                    raise
 
     # --- receiving -----------------------------------------------------------------------
 
