@@ -1,21 +1,26 @@
 """The vehicle's MAVLink endpoint: decodes what clients send, acknowledges every command, answers
 parameter and message requests, and sends the telemetry streams when they are due.
 
-Flight decisions are the autopilot's (sitl/autopilot.py); this module only speaks MAVLink.
+Flight decisions are the autopilot's (autopilot.py) and its rules' (rules.py): which streams go
+unasked, what REQUEST_DATA_STREAM starts, what an unknown request is answered; this module only
+speaks MAVLink.
 """
 
 from __future__ import annotations
 
 import math
 import struct
+from typing import TYPE_CHECKING
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from sitl.vehicle import telemetry
-from sitl.vehicle.autopilot import SimulatedAutopilot
 from sitl.vehicle.clock import StreamSchedule
 from sitl.vehicle.link import LinkStats, UdpLink
-from sitl.vehicle.mavconst import ACCEPTED, DENIED, UNSUPPORTED
+from sitl.vehicle.mavconst import ACCEPTED, DENIED
+
+if TYPE_CHECKING:
+    from sitl.vehicle.autopilot import SimulatedAutopilot
 from sitl.vehicle.modes import decode_custom_mode
 from sitl.vehicle.params import ParamError, ParamTable
 from sitl.vehicle.setpoints import decode_attitude_target, decode_position_target
@@ -24,7 +29,8 @@ from sitl.vehicle.telemetry import TelemetryContext
 CMD_SET_MESSAGE_INTERVAL, CMD_GET_MESSAGE_INTERVAL = 511, 510
 CMD_REQUEST_MESSAGE, CMD_REQUEST_AUTOPILOT_CAPABILITIES = 512, 520
 MAX_INTERVAL_US = 2**31 - 1  # MESSAGE_INTERVAL.interval_us is an int32
-_IGNORED = frozenset({"HEARTBEAT", "REQUEST_DATA_STREAM", "MANUAL_CONTROL", "RADIO_STATUS"})
+_IGNORED = frozenset({"HEARTBEAT", "MANUAL_CONTROL", "RADIO_STATUS"})
+MAX_STREAM_RATE_HZ = 50  # REQUEST_DATA_STREAM rates above are cut to this (as ArduPilot)
 # What ArduPilot counts as the ground station being there (GCS_Common: sysid_mygcs_seen).
 _GCS_PRESENCE = frozenset({"HEARTBEAT", "MANUAL_CONTROL", "RC_CHANNELS_OVERRIDE"})
 
@@ -44,16 +50,20 @@ class Endpoint:
         self.autopilot = autopilot
         self.params = params
         self.ids = (system_id, component_id)
-        self.schedule = StreamSchedule(telemetry.DEFAULT_RATES_HZ)
-        self.ctx = TelemetryContext(autopilot.vehicle, autopilot, autopilot.style)
+        self.rules = autopilot.rules
+        self.schedule = StreamSchedule(self.rules.unasked_rates_hz)
+        self.ctx = TelemetryContext(autopilot.vehicle, autopilot, self.rules)
         self.readings = None
         self.handled = 0
+        self._homes_announced = 0  # the autopilot's home_sets already sent (announces_changes)
+        self._mode_announced = autopilot.mode
         self._handlers = {
             "COMMAND_LONG": self._on_command_long,
             "COMMAND_INT": self._on_command_int,
             "SET_MODE": self._on_set_mode,
             "SET_POSITION_TARGET_LOCAL_NED": self._on_position_target,
             "SET_ATTITUDE_TARGET": self._on_attitude_target,
+            "REQUEST_DATA_STREAM": self._on_request_data_stream,
             "PARAM_REQUEST_LIST": self._on_param_request_list,
             "PARAM_REQUEST_READ": self._on_param_request_read,
             "PARAM_SET": self._on_param_set,
@@ -68,11 +78,13 @@ class Endpoint:
         return total
 
     # ----- outgoing ----------------------------------------------------------------------
+    def _builds(self, msg_id: int) -> bool:
+        return msg_id in telemetry.BUILDERS and msg_id not in self.rules.lacks_messages
+
     def _build(self, msg_id: int):
-        builder = telemetry.BUILDERS.get(msg_id)
-        return (
-            None if builder is None or self.readings is None else builder(self.ctx, self.readings)
-        )
+        if not self._builds(msg_id) or self.readings is None:
+            return None
+        return telemetry.BUILDERS[msg_id](self.ctx, self.readings)
 
     def broadcast(self, message) -> None:
         for link in self.links:
@@ -87,9 +99,21 @@ class Endpoint:
             message = self._build(msg_id)
             if message is not None:
                 self.broadcast(message)
+        if self.rules.announces_changes:
+            self._announce_changes()
         while self.autopilot.statustexts:
             severity, text = self.autopilot.statustexts.popleft()
             self.broadcast(mavlink.MAVLink_statustext_message(severity, text.encode(), 0, 0))
+
+    def _announce_changes(self) -> None:
+        """ArduPilot sends HOME_POSITION whenever home is set (at boot, at arming) and HEARTBEAT
+        as soon as the mode changes."""
+        if self.autopilot.home_sets != self._homes_announced:
+            self._homes_announced = self.autopilot.home_sets
+            self.broadcast(self._build(mavlink.MAVLINK_MSG_ID_HOME_POSITION))
+        if self.autopilot.mode is not self._mode_announced:
+            self._mode_announced = self.autopilot.mode
+            self.broadcast(self._build(mavlink.MAVLINK_MSG_ID_HEARTBEAT))
 
     # ----- incoming ----------------------------------------------------------------------
     def poll(self) -> int:
@@ -152,7 +176,8 @@ class Endpoint:
                 else _as_msg_id(p[0])
             )
             reply = None if wanted is None else self._build(wanted)
-            self._ack(link, message, command, ACCEPTED if reply is not None else UNSUPPORTED)
+            result = ACCEPTED if reply is not None else self.rules.request_refusal
+            self._ack(link, message, command, result)
             if reply is not None:
                 link.send(reply)
             return
@@ -172,8 +197,8 @@ class Endpoint:
 
     def _set_interval(self, msg_param: float, interval_param: float) -> int:
         msg_id = _as_msg_id(msg_param)
-        if msg_id not in telemetry.BUILDERS or not math.isfinite(interval_param):
-            return UNSUPPORTED
+        if msg_id is None or not self._builds(msg_id) or not math.isfinite(interval_param):
+            return self.rules.interval_refusal
         if 0 < interval_param < 1000 or interval_param > MAX_INTERVAL_US:  # > 1 kHz, or int32
             return DENIED
         self.schedule.set_interval(msg_id, interval_param, self.autopilot.t_s)
@@ -182,14 +207,24 @@ class Endpoint:
     def _on_set_mode(self, message, link: UdpLink) -> None:
         mode = None
         if message.base_mode & 1:
-            mode = decode_custom_mode(self.autopilot.style, message.custom_mode)
-        result = UNSUPPORTED if mode is None else self.autopilot.request_mode(mode)
+            mode = decode_custom_mode(self.rules.style, message.custom_mode)
+        result = self.autopilot.set_mode_request(message.base_mode, message.custom_mode, mode)
         self._ack(link, message, mavlink.MAVLINK_MSG_ID_SET_MODE, result)
+
+    def _on_request_data_stream(self, message, link: UdpLink) -> None:
+        """ArduPilot's stream groups: start one, or all (id 0), at a rate (0 stops), or stop it;
+        the group's messages take that rate whatever SET_MESSAGE_INTERVAL gave them before."""
+        if message.start_stop not in (0, 1):
+            return
+        hz = min(message.req_message_rate, MAX_STREAM_RATE_HZ) if message.start_stop else 0
+        interval_us = 1e6 / hz if hz > 0 else -1
+        for msg_id in self.rules.data_stream(message.req_stream_id):
+            self.schedule.set_interval(msg_id, interval_us, self.autopilot.t_s)
 
     def _on_position_target(self, message, link: UdpLink) -> None:
         readings = self.autopilot.readings
         target = decode_position_target(
-            self.autopilot.style,
+            self.rules.style,
             message.coordinate_frame,
             message.type_mask,
             (message.x, message.y, message.z),
@@ -199,12 +234,16 @@ class Endpoint:
             readings.position_ned_m,
             readings.attitude_rpy_rad[2],
         )
-        if target is not None:
+        if target is None:
+            self.autopilot.invalid_setpoint()
+        else:
             self.autopilot.position_target(target)
 
     def _on_attitude_target(self, message, link: UdpLink) -> None:
         target = decode_attitude_target(message.type_mask, tuple(message.q), message.thrust)
-        if target is not None:
+        if target is None:
+            self.autopilot.invalid_setpoint()
+        else:
             self.autopilot.attitude_target(target)
 
     # ----- parameters --------------------------------------------------------------------
